@@ -15,8 +15,19 @@ from motioncraft.motion.layout import (
     part_mask,
     split_parts,
 )
+from motioncraft.motion.motion import MetaValue, Motion
+from motioncraft.motion.resample import resample_motion, resampled_length
+from motioncraft.motion.smplx_io import CONVENTIONS, detect_convention, load_motion, save_motion
 
 __all__ = [
+    "CONVENTIONS",
+    "MetaValue",
+    "Motion",
+    "detect_convention",
+    "load_motion",
+    "resample_motion",
+    "resampled_length",
+    "save_motion",
     "FPS",
     "FRAME_DIM",
     "LOCAL_PARTS",
