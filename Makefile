@@ -1,0 +1,38 @@
+# Two entry points for a fresh machine with Python 3.11 and pip:
+#   make demo   set everything up, then run the quick start (prints the output folder)
+#   make test   set everything up, then run the test suite
+# Override TORCH to pick another build, e.g. make TORCH="torch==2.13.0 --index-url https://download.pytorch.org/whl/cu126" demo
+
+PYTHON ?= python3
+VENV   ?= .venv
+TORCH  ?= torch==2.13.0
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.motioncraft-installed
+DEMO_OUT ?= outputs/quickstart
+
+.PHONY: setup demo test test-all lint clean
+
+setup: $(STAMP)
+
+# torch goes first so that no other package pulls a multi-GB CUDA build by resolving an unpinned torch
+$(STAMP): pyproject.toml plugins/motioncraft-speech/pyproject.toml plugins/motioncraft-music/pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet $(TORCH)
+	$(BIN)/python -m pip install --quiet -e '.[render,export,dev]' -e plugins/motioncraft-speech -e plugins/motioncraft-music
+	touch $(STAMP)
+
+demo: setup
+	$(BIN)/motioncraft quickstart --out $(DEMO_OUT)
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+test-all: setup
+	$(BIN)/python -m pytest -q -m ''
+
+lint: setup
+	$(BIN)/python -m ruff check src tests plugins benchmarks
+
+clean:
+	rm -rf $(VENV) .pytest_cache

@@ -1,0 +1,7 @@
+"""MotionCraft music modality: rhythm/timbre features from raw audio and the music control branch.
+
+Importing this package is cheap (no torch): the registry reads :data:`motioncraft_music.spec.SPEC`
+and imports the feature extractor, encoder and dataset adapter only when they are used.
+"""
+
+__version__ = "0.1.0"

@@ -1,0 +1,91 @@
+"""``motioncraft`` — the command-line entry point.
+
+Subcommands come from one table, :data:`COMMANDS`, and their modules are imported only when that
+subcommand runs, so ``motioncraft --help`` imports neither torch nor Lightning. Adding a subcommand is
+one line in the table naming ``module`` (its ``main``) or ``module:function``, a callable
+``(argv: list[str]) -> int`` that builds its own parser
+(``prog="motioncraft NAME"``) so ``motioncraft NAME --help`` works.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Mapping, Sequence
+from types import MappingProxyType
+
+from motioncraft import __version__
+from motioncraft.cli.errors import PROG, run_guarded
+
+#: subcommand -> (``"module"`` exposing ``main(argv) -> int``, or ``"module:function"``; one-line help)
+COMMANDS: Mapping[str, tuple[str, str]] = MappingProxyType(
+    {
+        "fit": ("motioncraft.training.lightning_cli:fit", "train a model from a recipe (LightningCLI fit)"),
+        "validate": ("motioncraft.training.lightning_cli:validate", "evaluate a recipe's model on the validation split"),
+        "test": ("motioncraft.training.lightning_cli:test", "evaluate a recipe's model on the test split"),
+        "data": ("motioncraft.cli.data", "build datasets in the MotionCraft format and summarise them"),
+        "plugins": ("motioncraft.cli.plugins", "list the installed modality plugins and check them (doctor)"),
+        "recipes": ("motioncraft.cli.recipes", "list, show and copy the shipped recipes"),
+    }
+)
+
+
+def build_parser(commands: Mapping[str, tuple[str, str]] = COMMANDS) -> argparse.ArgumentParser:
+    """The top-level parser: global flags and the command name (:func:`dispatch` forwards the rest)."""
+    width = max((len(name) for name in commands), default=0)
+    listing = "\n".join(f"  {name:<{width}}  {help_}" for name, (_, help_) in commands.items())
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        usage=f"{PROG} [-h] [--version] [--debug] [--strict-plugins] COMMAND [ARGS ...]",
+        description="Whole-body SMPL-X motion from text, speech and music.",
+        epilog=f"commands:\n{listing}\n\nRun '{PROG} COMMAND --help' for the options of a command.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        allow_abbrev=False,
+    )
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    parser.add_argument("--debug", action="store_true", help="print the traceback of any error")
+    parser.add_argument(
+        "--strict-plugins",
+        action="store_true",
+        help="fail (exit code 2) when any installed modality plugin is broken, incompatible or duplicated",
+    )
+    parser.add_argument("command", nargs="?", choices=list(commands), metavar="COMMAND", help=argparse.SUPPRESS)
+    return parser
+
+
+def dispatch(argv: Sequence[str], commands: Mapping[str, tuple[str, str]] = COMMANDS) -> int:
+    """Parse the global flags and run the chosen subcommand (without the error policy)."""
+    parser = build_parser(commands)
+    head, rest = _split(argv)
+    args = parser.parse_args(head)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return 2
+    if args.strict_plugins:
+        from motioncraft.plugins.registry import Registry
+
+        Registry.discover(strict=True)
+    ref, _ = commands[args.command]
+    module_name, _, function = ref.partition(":")
+    return getattr(importlib.import_module(module_name), function or "main")(rest)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console-script entry point; returns the exit code."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    head, _ = _split(argv)
+    return run_guarded(dispatch, argv, debug=True if "--debug" in head else None)
+
+
+def _split(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """``(global flags + command name, the command's own arguments)``: the rest is forwarded verbatim."""
+    argv = list(argv)
+    for i, token in enumerate(argv):
+        if not token.startswith("-"):
+            return argv[: i + 1], argv[i + 1 :]
+    return argv, []
+
+
+if __name__ == "__main__":
+    sys.exit(main())

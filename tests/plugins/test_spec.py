@@ -1,0 +1,119 @@
+"""The ModalitySpec contract and the two shipped plugins' specs and packaging."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import replace
+from importlib import metadata
+from pathlib import Path
+
+import pytest
+
+from motioncraft.plugins.spec import PLUGIN_API_VERSION, BranchDefaults, ModalitySpec, resolve_ref
+
+REPO = Path(__file__).resolve().parents[2]
+
+EXPECTED = {
+    "speech": {
+        "distribution": "motioncraft-speech",
+        "feature_dim": 2,
+        "num_blocks": 2,
+        "refs": (
+            "motioncraft_speech.features:extract_features",
+            "motioncraft_speech.encoder:SpeechEncoder",
+            "motioncraft_speech.dataset:SpeechWindows",
+        ),
+    },
+    "music": {
+        "distribution": "motioncraft-music",
+        "feature_dim": 35,
+        "num_blocks": 3,
+        "refs": (
+            "motioncraft_music.features:extract_features",
+            "motioncraft_music.encoder:MusicEncoder",
+            "motioncraft_music.dataset:MusicWindows",
+        ),
+    },
+}
+
+
+def shipped_spec(name: str) -> ModalitySpec:
+    return resolve_ref(f"motioncraft_{name}.spec:SPEC")
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_shipped_spec_values(name: str) -> None:
+    spec, want = shipped_spec(name), EXPECTED[name]
+    assert spec.problems() == []
+    assert spec.name == name and spec.api_version == PLUGIN_API_VERSION
+    assert (spec.feature_dim, spec.feature_rate) == (want["feature_dim"], 30.0)
+    assert (spec.extractor_ref, spec.encoder_ref, spec.dataset_ref) == want["refs"]
+    assert spec.branch.num_blocks == want["num_blocks"]
+    assert spec.recipes == f"motioncraft_{name}:recipes"
+    assert set(spec.input_suffixes) == {".wav", ".flac", ".ogg", ".mp3"}
+    assert spec.version == metadata.version(want["distribution"])
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_shipped_recipe_folder_is_inside_the_package(name: str) -> None:
+    folder = shipped_spec(name).recipe_dir()
+    assert folder is not None and folder.is_dir()
+    assert folder == REPO / "plugins" / f"motioncraft-{name}" / "src" / f"motioncraft_{name}" / "recipes"
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_plugin_pyproject_declares_the_entry_point(name: str) -> None:
+    root = REPO / "plugins" / f"motioncraft-{name}"
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    assert project["name"] == f"motioncraft-{name}"
+    assert project["entry-points"]["motioncraft.modalities"] == {name: f"motioncraft_{name}.spec:SPEC"}
+    assert any(dep.replace(" ", "").startswith("motioncraft>=0.1") for dep in project["dependencies"])
+    assert not any(dep.startswith("torch") for dep in project["dependencies"])  # the core pins torch's floor
+    assert (root / "README.md").is_file()
+    installed = metadata.distribution(f"motioncraft-{name}").entry_points
+    assert [(ep.name, ep.value) for ep in installed] == [(name, f"motioncraft_{name}.spec:SPEC")]
+
+
+def _valid() -> ModalitySpec:
+    return ModalitySpec(
+        name="gaze",
+        api_version=PLUGIN_API_VERSION,
+        version="0.1",
+        description="eye gaze",
+        feature_dim=4,
+        feature_rate=60.0,
+        extractor_ref="json:dumps",
+        encoder_ref="collections:OrderedDict",
+    )
+
+
+@pytest.mark.parametrize(
+    ("changes", "fragment"),
+    [
+        ({"name": "Gaze"}, "name 'Gaze'"),
+        ({"name": "g"}, "name 'g'"),
+        ({"api_version": PLUGIN_API_VERSION + 1}, "plugin API version"),
+        ({"feature_dim": 0}, "feature_dim"),
+        ({"feature_dim": 2.0}, "feature_dim"),
+        ({"feature_rate": -1.0}, "feature_rate"),
+        ({"extractor_ref": "json.dumps"}, "extractor_ref"),
+        ({"encoder_ref": None}, "encoder_ref"),
+        ({"dataset_ref": "x"}, "dataset_ref"),
+        ({"recipes": "no-colon"}, "recipes"),
+        ({"branch": BranchDefaults(num_blocks=0)}, "num_blocks"),
+    ],
+)
+def test_problems_name_each_bad_field(changes: dict, fragment: str) -> None:
+    assert _valid().problems() == []
+    problems = replace(_valid(), **changes).problems()
+    assert len(problems) == 1 and fragment in problems[0], problems
+
+
+def test_resolve_ref_follows_dotted_attributes() -> None:
+    import collections
+    import os.path
+
+    assert resolve_ref("os.path:join") is os.path.join
+    assert resolve_ref("collections:OrderedDict.fromkeys") == collections.OrderedDict.fromkeys
+    with pytest.raises(ModuleNotFoundError):
+        resolve_ref("no_such_module_zz:x")
