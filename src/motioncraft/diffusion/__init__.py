@@ -1,0 +1,48 @@
+"""Diffusion for an x0-predicting motion model: schedule and loss, DDPM/DDIM samplers, guidance.
+
+Typical inference (the authors' setting: DDIM-50, η = 0, text guidance ``w(t) = 1 + 6.5 t/1000``)::
+
+    diffusion = GaussianDiffusion()                       # 1000 linear steps, 1e-4 → 0.02
+    guided = ClassifierFreeGuidance(model, {"text": motioncraft_guidance_schedule()})
+    motion = DDIMSampler(diffusion, num_steps=50).sample(guided, (B, F, 322), generator=seed, device=dev)
+"""
+
+from __future__ import annotations
+
+from motioncraft.diffusion.ddim import DDIMSampler
+from motioncraft.diffusion.ddpm import DDPMSampler
+from motioncraft.diffusion.guidance import (
+    ClassifierFreeGuidance,
+    ConditionedModel,
+    GuidanceTerm,
+    LinearGuidanceSchedule,
+    compositional_terms,
+    condition_dropout,
+    motioncraft_guidance_schedule,
+    nested_terms,
+    tile_rows,
+)
+from motioncraft.diffusion.sampling import Denoiser, Inpaint, Progress, Sampler, make_generator
+from motioncraft.diffusion.schedule import GaussianDiffusion, space_timesteps, x0_loss
+
+__all__ = [
+    "ClassifierFreeGuidance",
+    "ConditionedModel",
+    "DDIMSampler",
+    "DDPMSampler",
+    "Denoiser",
+    "GaussianDiffusion",
+    "GuidanceTerm",
+    "Inpaint",
+    "LinearGuidanceSchedule",
+    "Progress",
+    "Sampler",
+    "compositional_terms",
+    "condition_dropout",
+    "make_generator",
+    "motioncraft_guidance_schedule",
+    "nested_terms",
+    "space_timesteps",
+    "tile_rows",
+    "x0_loss",
+]
