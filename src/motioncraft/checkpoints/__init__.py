@@ -1,0 +1,21 @@
+"""Saving and loading trained models: safetensors weights + a plain JSON config, never pickles."""
+
+from motioncraft.checkpoints.bundle import (
+    BUNDLE_CONFIG,
+    BUNDLE_WEIGHTS,
+    load_model,
+    read_bundle_config,
+    save_model,
+    state_fingerprint,
+)
+from motioncraft.checkpoints.safe_load import load_lightning_checkpoint
+
+__all__ = [
+    "BUNDLE_CONFIG",
+    "BUNDLE_WEIGHTS",
+    "load_lightning_checkpoint",
+    "load_model",
+    "read_bundle_config",
+    "save_model",
+    "state_fingerprint",
+]

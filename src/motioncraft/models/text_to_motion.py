@@ -1,0 +1,76 @@
+"""The stage-1 model as one module: text encoder + backbone + the normalisation it was trained with.
+
+This is what a trained checkpoint holds and what generation runs. The LightningModule in
+``motioncraft.training`` only adds the loss and the optimiser around it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from motioncraft.models.backbone import MotionCraftBackbone
+from motioncraft.models.config import BackboneConfig
+from motioncraft.motion.layout import FRAME_DIM
+from motioncraft.text.encoder import TextCondition, TextEncoder
+
+
+class TextToMotionModel(nn.Module):
+    """``model(x_t, t, text, frame_mask) -> x0`` in the normalised space of its training data.
+
+    ``mean``/``std`` (322,) are the training set's statistics; ``normalize``/``denormalize`` map
+    between SMPL-X values and the model's space. They are buffers, so they travel with the weights.
+    """
+
+    def __init__(self, backbone: BackboneConfig, text: dict[str, Any] | TextEncoder):
+        super().__init__()
+        self.text_encoder = text if isinstance(text, TextEncoder) else TextEncoder.from_config(text)
+        if backbone.text_dim != self.text_encoder.width:
+            backbone = backbone.replace(text_dim=self.text_encoder.width)
+        self.backbone = MotionCraftBackbone(backbone)
+        self.register_buffer("mean", torch.zeros(FRAME_DIM))
+        self.register_buffer("std", torch.ones(FRAME_DIM))
+
+    # -- configuration ---------------------------------------------------------------------
+    def config(self) -> dict[str, Any]:
+        """Plain data that :meth:`from_config` rebuilds this module from (weights come separately)."""
+        return {"backbone": self.backbone.config.to_dict(), "text": self.text_encoder.config()}
+
+    @classmethod
+    def from_config(cls, config: dict[str, Any]) -> TextToMotionModel:
+        return cls(BackboneConfig.from_dict(dict(config["backbone"])), dict(config["text"]))
+
+    def set_statistics(self, mean: Tensor, std: Tensor) -> None:
+        """Install the training data's per-value mean/std (322,)."""
+        mean = torch.as_tensor(mean, dtype=torch.float32).reshape(FRAME_DIM)
+        std = torch.as_tensor(std, dtype=torch.float32).reshape(FRAME_DIM)
+        if not (torch.isfinite(mean).all() and torch.isfinite(std).all() and (std > 0).all()):
+            raise ValueError("normalisation statistics must be finite with a positive std")
+        self.mean.copy_(mean)
+        self.std.copy_(std)
+
+    def normalize(self, motion: Tensor) -> Tensor:
+        return (motion - self.mean) / self.std
+
+    def denormalize(self, x: Tensor) -> Tensor:
+        return x * self.std + self.mean
+
+    # -- the denoiser ----------------------------------------------------------------------
+    def encode_text(self, captions: list[str | None]) -> TextCondition:
+        """Captions (``None`` = no text) -> token states on this module's device."""
+        cond = self.text_encoder(captions)
+        return cond.to(self.mean.device)
+
+    def forward(
+        self,
+        x_t: Tensor,
+        t: Tensor,
+        text: TextCondition | None,
+        frame_mask: Tensor | None = None,
+        block_residuals: list[Tensor | None] | None = None,
+    ) -> Tensor:
+        tokens = None if text is None else text.tokens
+        mask = None if text is None else text.mask
+        return self.backbone(x_t, t, tokens, mask, frame_mask, block_residuals)

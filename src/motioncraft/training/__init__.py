@@ -1,0 +1,6 @@
+"""Training: LightningModules for stage 1 (text-to-motion) and their callbacks."""
+
+from motioncraft.training.callbacks import ExportModel
+from motioncraft.training.text_to_motion import NonFiniteLossError, TextToMotion, cosine_with_warmup
+
+__all__ = ["ExportModel", "NonFiniteLossError", "TextToMotion", "cosine_with_warmup"]

@@ -1,0 +1,198 @@
+"""``motioncraft fit|validate|test --recipe NAME [key=value ...]`` on top of LightningCLI.
+
+The recipe is resolved by name (core or plugin recipes) or path, its ``modalities`` are checked,
+every ``class_path`` in it and in the overrides is checked against an allow-list of packages, and
+the cleaned YAML is handed to LightningCLI. Overrides may be torchtune-style ``key=value`` or
+LightningCLI-style ``--key value``; both reach the same parser, so an unknown key or a wrong type
+is a one-line error naming the key.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+import sys
+from collections.abc import Iterator
+from typing import Any
+
+import yaml
+
+from motioncraft.errors import ConfigError
+
+#: top-level packages a recipe may instantiate classes from without --allow-any-class
+ALLOWED_PACKAGES = ("motioncraft", "lightning", "pytorch_lightning", "torch", "torchmetrics")
+#: recipe keys MotionCraft reads itself; they are not LightningCLI arguments
+RECIPE_ONLY_KEYS = ("modalities", "description")
+SUBCOMMANDS = ("fit", "validate", "test")
+
+_OVERRIDE = re.compile(r"^(?P<key>[A-Za-z_][\w.\-]*)=(?P<value>.*)$", re.S)
+
+
+def allowed_packages() -> tuple[str, ...]:
+    """The core allow-list plus the top-level modules of every installed, working plugin."""
+    from motioncraft.plugins.registry import Registry
+
+    plugin_modules = []
+    for record in Registry.discover().records:
+        if record.ok and record.spec is not None:
+            plugin_modules.append(record.spec.encoder_ref.split(".", 1)[0].split(":", 1)[0])
+    return ALLOWED_PACKAGES + tuple(dict.fromkeys(plugin_modules))
+
+
+def class_paths(node: Any, where: str = "") -> Iterator[tuple[str, str]]:
+    """``(dotted key, class path)`` for every ``class_path`` in a nested recipe."""
+    if isinstance(node, dict):
+        for key, value in node.items():
+            here = f"{where}.{key}" if where else str(key)
+            if key == "class_path" and isinstance(value, str):
+                yield where or "<top>", value
+            else:
+                yield from class_paths(value, here)
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            yield from class_paths(value, f"{where}[{i}]")
+
+
+def check_class_paths(recipe: dict[str, Any], allowed: tuple[str, ...], *, source: str) -> None:
+    for key, path in class_paths(recipe):
+        if path.split(".", 1)[0] not in allowed:
+            raise ConfigError(
+                f"{key}: class_path {path!r} is outside the allowed packages ({', '.join(allowed)}); "
+                "pass --allow-any-class if you trust this recipe",
+                path=source,
+            )
+
+
+def translate_overrides(tokens: list[str]) -> list[str]:
+    """``key=value`` → ``--key=value``; ``--key value`` and ``--key=value`` pass through."""
+    out = []
+    for token in tokens:
+        match = _OVERRIDE.match(token)
+        out.append(f"--{match['key']}={match['value']}" if match and not token.startswith("-") else token)
+    return out
+
+
+def condense_parser_error(message: str) -> str:
+    """jsonargparse's multi-line union errors → the lines that name the key and the problem."""
+    keep = []
+    for line in str(message).splitlines():
+        s = line.strip()
+        if not s or s.startswith(("Subtypes:", "Errors:", "Given value", "- Expected a <class 'NoneType'>")):
+            continue
+        if s.startswith("Does not validate against any of the Union subtypes"):
+            continue
+        keep.append(s.lstrip("- "))
+    return " | ".join(keep) or str(message)
+
+
+def prepare_recipe(name_or_path: str, *, allow_any_class: bool = False) -> tuple[str, dict[str, Any]]:
+    """Resolve, load and check a recipe; returns its path and the dict LightningCLI receives."""
+    from motioncraft.recipes import find_recipe, load_recipe
+
+    path = find_recipe(name_or_path)
+    recipe = load_recipe(path)
+    for key in RECIPE_ONLY_KEYS:
+        recipe.pop(key, None)
+    if not allow_any_class:
+        check_class_paths(recipe, allowed_packages(), source=str(path))
+    return str(path), recipe
+
+
+def fit(argv: list[str]) -> int:
+    """``motioncraft fit``: train."""
+    return run("fit", argv)
+
+
+def validate(argv: list[str]) -> int:
+    """``motioncraft validate``: one pass over the validation split."""
+    return run("validate", argv)
+
+
+def test(argv: list[str]) -> int:
+    """``motioncraft test``: one pass over the test split."""
+    return run("test", argv)
+
+
+def run(subcommand: str, argv: list[str]) -> int:
+    """Parse MotionCraft's own flags, then run LightningCLI's ``subcommand`` on the recipe."""
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog=f"motioncraft {subcommand}",
+        description=f"Run Lightning's '{subcommand}' on a recipe. Extra arguments are overrides: "
+        "key=value (e.g. trainer.max_steps=100 model.lr=1e-4 data.data_dir=data/synth) or --key value.",
+        epilog="Any LightningCLI option also works, e.g. --trainer.strategy=ddp --trainer.devices=2. "
+        "'motioncraft recipes ls' lists the recipes.",
+        add_help=True,
+    )
+    parser.add_argument("--recipe", required=True, help="recipe name (see 'motioncraft recipes ls') or a .yaml path")
+    parser.add_argument("--ckpt_path", "--ckpt-path", dest="ckpt_path", default=None,
+                        help="checkpoint to resume from, or 'last' for the run's latest checkpoint")
+    parser.add_argument("--allow-any-class", action="store_true",
+                        help="let the recipe instantiate classes from packages outside the allow-list")
+    parser.add_argument("--print-config", action="store_true", help="print the resolved configuration and exit")
+    args, rest = parser.parse_known_args(argv)
+
+    path, recipe = prepare_recipe(args.recipe, allow_any_class=args.allow_any_class)
+    overrides = translate_overrides(rest)
+    if not args.allow_any_class:
+        allowed = allowed_packages()
+        for token in overrides:
+            if "class_path" in token:
+                value = token.split("=", 1)[1] if "=" in token else ""
+                if value and value.split(".", 1)[0] not in allowed:
+                    raise ConfigError(f"override {token!r} names a class outside the allowed packages")
+    lightning_args = [subcommand, "--config", yaml.safe_dump(recipe, sort_keys=False), *overrides]
+    if args.print_config:
+        lightning_args.append("--print_config")
+    if args.ckpt_path is not None:
+        lightning_args += ["--ckpt_path", args.ckpt_path]
+    return _run_lightning(lightning_args, source=path)
+
+
+def validate_recipe(name_or_path: str, overrides: list[str] | None = None) -> Any:
+    """Parse a recipe and instantiate its model, data module and trainer without running anything.
+
+    Returns the LightningCLI object; raises :class:`ConfigError` naming the offending key.
+    """
+    path, recipe = prepare_recipe(name_or_path)
+    args = ["--config", yaml.safe_dump(recipe, sort_keys=False), *translate_overrides(overrides or [])]
+    return _make_cli(args, source=path, run=False)
+
+
+def _run_lightning(lightning_args: list[str], *, source: str) -> int:
+    _make_cli(lightning_args, source=source, run=True)
+    return 0
+
+
+def _make_cli(lightning_args: list[str], *, source: str, run: bool) -> Any:
+    from jsonargparse import ArgumentError
+    from lightning.pytorch import LightningDataModule, LightningModule
+    from lightning.pytorch.cli import LightningCLI
+
+    with _argv_for_lightning():
+        try:
+            return LightningCLI(
+                LightningModule,
+                LightningDataModule,
+                subclass_mode_model=True,
+                subclass_mode_data=True,
+                args=lightning_args,
+                run=run,
+                parser_kwargs={"exit_on_error": False},
+                save_config_kwargs={"overwrite": True},
+                auto_configure_optimizers=False,
+            )
+        except ArgumentError as exc:
+            raise ConfigError(condense_parser_error(str(exc)), path=source) from None
+
+
+@contextlib.contextmanager
+def _argv_for_lightning() -> Iterator[None]:
+    # LightningCLI warns when both `args` and sys.argv carry arguments; ours are all in `args`
+    saved = sys.argv
+    sys.argv = [saved[0] if saved else "motioncraft"]
+    try:
+        yield
+    finally:
+        sys.argv = saved
