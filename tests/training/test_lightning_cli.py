@@ -68,8 +68,7 @@ def test_every_shipped_t2m_recipe_parses_and_instantiates(name, tmp_path):
 
 
 def _write_recipe(tmp_path: Path, dataset: Path, **model_args) -> Path:
-    from motioncraft.recipes import read_yaml_mapping
-    from motioncraft.recipes import find_recipe
+    from motioncraft.recipes import find_recipe, read_yaml_mapping
 
     recipe = read_yaml_mapping(find_recipe("t2m/tiny-synth"))
     recipe["model"]["init_args"].update({"backbone": dict(TINY_BACKBONE), **TINY_TEXT, "warmup_steps": 0, **model_args})

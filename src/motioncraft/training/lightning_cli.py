@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import re
-import sys
+import warnings
 from collections.abc import Iterator
 from typing import Any
 
@@ -189,10 +189,8 @@ def _make_cli(lightning_args: list[str], *, source: str, run: bool) -> Any:
 
 @contextlib.contextmanager
 def _argv_for_lightning() -> Iterator[None]:
-    # LightningCLI warns when both `args` and sys.argv carry arguments; ours are all in `args`
-    saved = sys.argv
-    sys.argv = [saved[0] if saved else "motioncraft"]
-    try:
+    # LightningCLI warns when both `args` and sys.argv carry arguments; ours are all in `args`. sys.argv itself
+    # must stay intact: Lightning's DDP launcher re-runs it to start the other ranks.
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*args parameter is intended to run from within Python.*")
         yield
-    finally:
-        sys.argv = saved
