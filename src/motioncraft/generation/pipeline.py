@@ -1,0 +1,315 @@
+"""The user-facing generator: load a trained backbone plus any control branches, then ``generate``.
+
+    mc = motioncraft.load("runs/t2m-tiny-synth/model", branches=["runs/s2g-synth/branch"])
+    motion = mc.generate(text="a person waves", speech="talk.wav", seed=0, steps=50)
+    motion.save("out.npz")
+
+Long motions are generated window by window with outpainting (:mod:`.windows`); a prompt timeline
+(``text=[...]`` with ``at=[...]`` seconds) gives one continuous motion that follows each prompt in turn.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from motioncraft.diffusion import ClassifierFreeGuidance, DDIMSampler, DDPMSampler, GaussianDiffusion
+from motioncraft.diffusion.guidance import Weight, motioncraft_guidance_schedule, tile_rows
+from motioncraft.errors import ConfigError, InputFileError
+from motioncraft.generation.conditions import AudioInput, Condition, load_condition
+from motioncraft.generation.timeline import Segment, build_timeline
+from motioncraft.generation.windows import Window, plan_windows
+from motioncraft.motion.layout import FPS, FRAME_DIM
+from motioncraft.motion.motion import Motion
+
+#: motion length for text alone when ``seconds`` is not given (HumanML3D clips average ~7 s)
+DEFAULT_TEXT_SECONDS = 6.0
+#: modalities the generator knows how to pass as keyword arguments
+AUDIO_MODALITIES = ("speech", "music")
+
+Progress = Callable[[int, int], None]
+
+
+class MotionCraft:
+    """A stage-1 model plus control branches, ready to generate on its device."""
+
+    def __init__(self, model: Any, branches: Mapping[str, Any] | None = None, *, diffusion: GaussianDiffusion | None = None,
+                 sources: dict[str, Any] | None = None):
+        from motioncraft.models.controlled import ControlledModel
+
+        self.model = model.eval()
+        self.branches = dict(branches or {})
+        self.controlled = ControlledModel(self.model, self.branches).eval()
+        self.diffusion = diffusion or GaussianDiffusion()
+        self.sources = dict(sources or {})
+
+    # -- construction ------------------------------------------------------------------
+    @classmethod
+    def load(cls, model: str | Path, branches: Sequence[str | Path] = (), *, device: str | torch.device | None = None) -> MotionCraft:
+        """A bundle folder from ``motioncraft fit`` (``.../model``) and branch folders (``.../branch``)."""
+        from motioncraft.checkpoints import load_model, read_bundle_config
+        from motioncraft.checkpoints.branch import load_branch
+
+        device = torch.device(device) if device is not None else _default_device()
+        folder, config = read_bundle_config(model)
+        base = load_model(folder, device="cpu")
+        loaded: dict[str, Any] = {}
+        branch_sources = {}
+        for path in branches:
+            branch = load_branch(path, base)
+            name = branch.modality
+            if name in loaded:
+                raise ConfigError(f"two branches for modality {name!r} were given", path=path)
+            loaded[name] = branch
+            branch_sources[name] = str(path)
+        diffusion = GaussianDiffusion(**config.get("diffusion", {}))
+        sources = {"model": str(folder), "backbone_id": config.get("backbone_id"), "branches": branch_sources}
+        pipeline = cls(base, loaded, diffusion=diffusion, sources=sources)
+        return pipeline.to(device)
+
+    def to(self, device: str | torch.device) -> MotionCraft:
+        self.controlled.to(device)
+        return self
+
+    @property
+    def device(self) -> torch.device:
+        return self.model.mean.device
+
+    @property
+    def max_frames(self) -> int:
+        return int(self.model.backbone.config.max_frames)
+
+    # -- generation ----------------------------------------------------------------------
+    def generate(
+        self,
+        text: str | Sequence[str] | None = None,
+        *,
+        speech: AudioInput | None = None,
+        music: AudioInput | None = None,
+        seconds: float | None = None,
+        at: Sequence[float] | None = None,
+        seed: int = 0,
+        steps: int = 50,
+        sampler: str = "ddim",
+        guidance: Mapping[str, float] | float | None = None,
+        scales: Mapping[str, float] | None = None,
+        window: int | None = None,
+        overlap: int | None = None,
+        progress: Progress | None = None,
+    ) -> Motion:
+        """One motion from any mix of text (or a prompt timeline), speech and music.
+
+        ``seconds`` defaults to the longest audio's duration, else :data:`DEFAULT_TEXT_SECONDS`.
+        ``guidance`` maps condition names (``text``, ``speech``, ``music``) to weights; a single number
+        sets the text weight; missing ones use the defaults (text: the authors' ``1 + 6.5·t/1000``;
+        a branch: its plugin's default). ``scales`` are the branches' residual scales (default 1).
+        """
+        texts = [text] if isinstance(text, str) or text is None else list(text)
+        conditions = self._load_conditions({"speech": speech, "music": music})
+        seconds = self._duration(seconds, conditions)
+        segments = build_timeline(texts, None if at is None else [float(a) for a in at], seconds)
+        num_frames = max(1, round(seconds * FPS))
+        x = self._sample_long([segments], [num_frames], conditions, seed=seed, steps=steps, sampler=sampler,
+                              guidance=guidance, scales=scales, window=window, overlap=overlap, progress=progress)[0]
+        return self._to_motion(x, segments, conditions, seed=seed, steps=steps, sampler=sampler)
+
+    def generate_batch(
+        self,
+        prompts: Sequence[str],
+        *,
+        seconds: float | Sequence[float] = DEFAULT_TEXT_SECONDS,
+        seed: int = 0,
+        steps: int = 50,
+        sampler: str = "ddim",
+        guidance: Mapping[str, float] | float | None = None,
+        window: int | None = None,
+        overlap: int | None = None,
+        progress: Progress | None = None,
+    ) -> list[Motion]:
+        """Many text prompts in one batched run (padded to the longest; each keeps its own length)."""
+        if not prompts:
+            raise ConfigError("no prompts to generate")
+        lengths = [float(seconds)] * len(prompts) if isinstance(seconds, int | float) else [float(s) for s in seconds]
+        if len(lengths) != len(prompts):
+            raise ConfigError(f"got {len(lengths)} durations for {len(prompts)} prompts")
+        timelines = [build_timeline([p], None, s) for p, s in zip(prompts, lengths, strict=True)]
+        frames = [max(1, round(s * FPS)) for s in lengths]
+        xs = self._sample_long(timelines, frames, {}, seed=seed, steps=steps, sampler=sampler, guidance=guidance,
+                               scales=None, window=window, overlap=overlap, progress=progress)
+        return [self._to_motion(x, tl, {}, seed=seed, steps=steps, sampler=sampler, index=i)
+                for i, (x, tl) in enumerate(zip(xs, timelines, strict=True))]
+
+    # -- internals -------------------------------------------------------------------------
+    def _load_conditions(self, given: dict[str, AudioInput | None]) -> dict[str, Condition]:
+        conditions = {}
+        for name, value in given.items():
+            if value is None:
+                continue
+            if name not in self.branches:
+                have = ", ".join(self.branches) or "none"
+                raise ConfigError(
+                    f"{name} input given but no {name} branch is loaded (loaded branches: {have}); "
+                    f"pass the branch trained with the {name} plugin (e.g. --branch runs/{'s2g' if name == 'speech' else 'm2d'}-synth/branch)"
+                )
+            conditions[name] = load_condition(name, value)
+        return conditions
+
+    @staticmethod
+    def _duration(seconds: float | None, conditions: dict[str, Condition]) -> float:
+        audio = max((c.seconds for c in conditions.values()), default=None)
+        if seconds is None:
+            seconds = audio if audio is not None else DEFAULT_TEXT_SECONDS
+        if not (isinstance(seconds, int | float) and math.isfinite(seconds) and seconds > 0):
+            raise ConfigError(f"seconds must be a positive number, got {seconds!r}")
+        for c in conditions.values():
+            if abs(c.seconds - seconds) > 1.0 / FPS:
+                what = "padded (the branch's condition is masked out past the audio's end)" if c.seconds < seconds else "cropped"
+                warnings.warn(
+                    f"{c.modality} audio lasts {c.seconds:.2f} s but {seconds:.2f} s of motion were asked for: "
+                    f"the condition is {what}",
+                    stacklevel=3,
+                )
+        return float(seconds)
+
+    def _window_size(self, window: int | None, conditions: dict[str, Condition]) -> int:
+        if window is None:
+            trained = [getattr(self.branches[m], "train_window", None) for m in conditions]
+            trained = [w for w in trained if w]
+            window = min(trained) if trained else self.max_frames
+        if not 2 <= window <= self.max_frames:
+            raise ConfigError(f"window must be between 2 and the model's max_frames ({self.max_frames}), got {window}")
+        return int(window)
+
+    def _guidance(self, guidance: Mapping[str, float] | float | None, names: list[str]) -> dict[str, Weight]:
+        if isinstance(guidance, int | float):
+            guidance = {"text": float(guidance)}
+        given = dict(guidance or {})
+        unknown = sorted(set(given) - {"text", *AUDIO_MODALITIES})
+        if unknown:
+            raise ConfigError(f"unknown guidance condition(s) {', '.join(unknown)}; use text, speech or music")
+        weights: dict[str, Weight] = {}
+        for name in names:
+            if name in given:
+                weights[name] = float(given[name])
+            elif name == "text":
+                weights[name] = motioncraft_guidance_schedule()
+            else:
+                weights[name] = float(getattr(self.branches[name], "default_guidance", 2.5))
+        return weights
+
+    def _sampler(self, sampler: str, steps: int):
+        samplers = {"ddim": lambda: DDIMSampler(self.diffusion, num_steps=steps),
+                    "ddpm": lambda: DDPMSampler(self.diffusion, num_steps=steps)}
+        if sampler not in samplers:
+            raise ConfigError(f"unknown sampler {sampler!r}; expected one of {', '.join(samplers)}")
+        if not 1 <= steps <= self.diffusion.num_steps:
+            raise ConfigError(f"steps must be between 1 and {self.diffusion.num_steps}, got {steps}")
+        return samplers[sampler]()
+
+    @torch.no_grad()
+    def _sample_long(self, timelines: list[list[Segment]], frames: list[int], conditions: dict[str, Condition], *,
+                     seed: int, steps: int, sampler: str, guidance, scales, window, overlap, progress) -> list[Tensor]:
+        """Normalised samples ``(F_i, 322)`` for each timeline, window by window."""
+        size = self._window_size(window, conditions)
+        overlap = size // 4 if overlap is None else int(overlap)
+        plans = []
+        for timeline, total in zip(timelines, frames, strict=True):
+            bounds = [min(max(round(s.start * FPS), 0), total) for s in timeline] + [total]
+            spans = [(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+            plans.append(plan_windows(spans, size, overlap))
+        drive = self._sampler(sampler, steps)
+        generator = torch.Generator(device=self.device).manual_seed(int(seed))
+        outputs = [torch.zeros(total, FRAME_DIM, device=self.device) for total in frames]
+        rounds = max(len(p) for p in plans)
+        total_steps = rounds * drive.num_steps
+        for r in range(rounds):
+            active = [i for i, p in enumerate(plans) if r < len(p)]
+            wins = [plans[i][r] for i in active]
+            captions = [timelines[i][w.segment].text for i, w in zip(active, wins, strict=True)]
+            length = max(w.length for w in wins)
+            frame_mask = torch.zeros(len(wins), length, dtype=torch.bool, device=self.device)
+            known = torch.zeros(len(wins), length, FRAME_DIM, device=self.device)
+            known_mask = torch.zeros(len(wins), length, 1, dtype=torch.bool, device=self.device)
+            for row, (i, w) in enumerate(zip(active, wins, strict=True)):
+                frame_mask[row, : w.length] = True
+                known[row, : w.known] = outputs[i][w.start : w.start + w.known]
+                known_mask[row, : w.known] = True
+            conds = {m: self._window_features(c, wins, length) for m, c in conditions.items()}
+            denoiser = self._denoiser(captions, frame_mask, conds, guidance, scales)
+
+            def step_progress(done: int, _total: int, base: int = r * drive.num_steps) -> None:
+                if progress is not None:
+                    progress(base + done, total_steps)
+
+            inpaint = (known, known_mask) if any(w.known for w in wins) else None
+            x = drive.sample(denoiser, (len(wins), length, FRAME_DIM), generator=generator, inpaint=inpaint,
+                             device=self.device, progress=step_progress)
+            for row, (i, w) in enumerate(zip(active, wins, strict=True)):
+                outputs[i][w.start + w.known : w.end] = x[row, w.known : w.length]
+        return outputs
+
+    def _window_features(self, condition: Condition, wins: list[Window], length: int) -> tuple[Tensor, Tensor]:
+        pieces = [condition.window(w.start, w.start + length, FPS) for w in wins]
+        count = max(p[0].shape[0] for p in pieces)
+        feats = torch.zeros(len(wins), count, condition.features.shape[1])
+        mask = torch.zeros(len(wins), count, dtype=torch.bool)
+        for row, (f, m) in enumerate(pieces):
+            feats[row, : f.shape[0]] = f
+            mask[row, : m.shape[0]] = m
+        return feats.to(self.device), mask.to(self.device)
+
+    def _denoiser(self, captions: list[str | None], frame_mask: Tensor, conds: dict[str, tuple[Tensor, Tensor]],
+                  guidance, scales):
+        has_text = any(c is not None for c in captions)
+        text = self.model.encode_text(captions) if has_text else None
+        scales = {m: float((scales or {}).get(m, getattr(self.branches[m], "default_scale", 1.0))) for m in conds}
+        batch = frame_mask.shape[0]
+
+        def conditioned(x_t: Tensor, t: Tensor, active: Mapping[str, Tensor]) -> Tensor:
+            rows = x_t.shape[0]
+            txt = None
+            if text is not None:
+                txt = text.repeat(rows // batch)
+                if "text" in active:
+                    txt = txt.where(active["text"])
+            tiled = {}
+            for m, (feats, mask) in conds.items():
+                on = active[m] if m in active else torch.ones(rows, dtype=torch.bool, device=x_t.device)
+                tiled[m] = (tile_rows(feats, rows), tile_rows(mask, rows), on)
+            return self.controlled(x_t, t, txt, tile_rows(frame_mask, rows), conds=tiled, scales=scales)
+
+        names = (["text"] if has_text else []) + list(conds)
+        if not names:
+            return lambda x_t, t: conditioned(x_t, t, {})
+        return ClassifierFreeGuidance(conditioned, self._guidance(guidance, names))
+
+    def _to_motion(self, x: Tensor, timeline: list[Segment], conditions: dict[str, Condition], *, seed: int,
+                   steps: int, sampler: str, index: int = 0) -> Motion:
+        data = self.model.denormalize(x).float().cpu()
+        if not torch.isfinite(data).all():
+            raise InputFileError("generation produced non-finite values; the model weights may be corrupt",
+                                 path=self.sources.get("model"))
+        provenance = {
+            "timeline": [{"at": s.start, "text": s.text} for s in timeline],
+            "conditions": {m: c.source for m, c in conditions.items()},
+            **self.sources,
+        }
+        meta = {"source": "motioncraft.generate", "seed": int(seed), "steps": int(steps), "sampler": sampler,
+                "batch_index": int(index), "generation": json.dumps(provenance, sort_keys=True)}
+        return Motion(data=data.contiguous(), fps=FPS, present=self.model.present.cpu().clone(), meta=meta)
+
+
+def _default_device() -> torch.device:
+    return torch.device("cuda") if torch.cuda.is_available() else torch.device("cpu")
+
+
+def load(model: str | Path, branches: Sequence[str | Path] = (), *, device: str | torch.device | None = None) -> MotionCraft:
+    """Load a trained backbone and any control branches (see :meth:`MotionCraft.load`)."""
+    return MotionCraft.load(model, branches, device=device)

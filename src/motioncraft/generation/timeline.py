@@ -1,0 +1,95 @@
+"""Prompt timelines: several captions, each from a start time on, generated as one continuous motion.
+
+``--text "a person walks forward" --text "then sits down" --at 0,4`` or a timeline file, either
+YAML/JSON (``[{at: 0, text: ...}, ...]``) or plain text with one ``SECONDS<TAB or space>caption`` per line.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from motioncraft.errors import ConfigError, InputFileError
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Caption ``text`` (None = no text) from ``start`` to ``end`` seconds."""
+
+    text: str | None
+    start: float
+    end: float
+
+    def frames(self, fps: float) -> tuple[int, int]:
+        return round(self.start * fps), round(self.end * fps)
+
+
+def build_timeline(texts: list[str | None], starts: list[float] | None, seconds: float) -> list[Segment]:
+    """Segments covering ``[0, seconds)``; prompt ``i`` runs from ``starts[i]`` to the next start."""
+    if not texts:
+        texts = [None]
+    if starts is None:
+        if len(texts) > 1:
+            # no times given: split the duration evenly
+            starts = [seconds * i / len(texts) for i in range(len(texts))]
+        else:
+            starts = [0.0]
+    if len(starts) != len(texts):
+        raise ConfigError(f"--at gives {len(starts)} start time(s) for {len(texts)} prompt(s)")
+    if any(not math.isfinite(s) for s in starts) or starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
+        raise ConfigError(f"prompt start times must begin at 0 and increase strictly, got {starts}")
+    if starts[-1] >= seconds:
+        raise ConfigError(f"the last prompt starts at {starts[-1]} s, at or after the end of the motion ({seconds} s)")
+    for i, text in enumerate(texts):
+        if text is not None and not text.strip():
+            raise ConfigError(f"prompt {i + 1} is empty")
+    ends = [*starts[1:], seconds]
+    return [Segment(t, s, e) for t, s, e in zip(texts, starts, ends, strict=True)]
+
+
+def parse_at(value: str) -> list[float]:
+    """``"0,4,7.5"`` → ``[0.0, 4.0, 7.5]``."""
+    try:
+        return [float(v) for v in value.split(",") if v.strip()]
+    except ValueError:
+        raise ConfigError(f"--at must be comma-separated seconds like 0,4,7.5, got {value!r}") from None
+
+
+def read_timeline(path: str | Path) -> tuple[list[str], list[float]]:
+    """Prompts and their start times from a timeline file (YAML/JSON list or ``SECONDS caption`` lines)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputFileError("timeline file not found", path=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"cannot read timeline file ({exc})", path=path) from None
+    if path.suffix.lower() in {".json", ".yaml", ".yml"}:
+        import yaml
+
+        try:
+            data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+        except (json.JSONDecodeError, yaml.YAMLError) as exc:
+            raise InputFileError(f"invalid timeline ({str(exc).splitlines()[0]})", path=path) from None
+        if not isinstance(data, list) or not all(isinstance(d, dict) and {"at", "text"} <= set(d) for d in data):
+            raise InputFileError("a timeline must be a list of {at: SECONDS, text: CAPTION} entries", path=path)
+        try:
+            return [str(d["text"]) for d in data], [float(d["at"]) for d in data]
+        except (TypeError, ValueError):
+            raise InputFileError("every 'at' must be a number of seconds", path=path) from None
+    texts, starts = [], []
+    for number, line in enumerate(text.splitlines(), start=1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        head, _, caption = line.partition(" ") if "\t" not in line else line.partition("\t")
+        try:
+            starts.append(float(head))
+        except ValueError:
+            raise InputFileError(f"line {number}: expected 'SECONDS caption', got {line[:60]!r}", path=path) from None
+        texts.append(caption.strip())
+    if not texts:
+        raise InputFileError("timeline file has no prompts", path=path)
+    return texts, starts
