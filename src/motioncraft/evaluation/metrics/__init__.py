@@ -1,0 +1,33 @@
+"""MC-Bench metrics as DDP-safe ``torchmetrics.Metric`` subclasses; each ``compute()`` returns a dict that
+includes the sample counts behind the figure (report them with it, DESIGN.md §8)."""
+
+from motioncraft.evaluation.metrics.beat_alignment import (
+    BODY_JOINTS,
+    BeatAlignmentScore,
+    beat_alignment_scores,
+    beats_from_music_features,
+    beats_from_times,
+    kinematic_beats,
+)
+from motioncraft.evaluation.metrics.diversity import Diversity, diversity
+from motioncraft.evaluation.metrics.face import FaceL2
+from motioncraft.evaluation.metrics.fid import FrechetDistance, frechet_distance, gaussian_stats
+from motioncraft.evaluation.metrics.r_precision import MultimodalDistance, RPrecision, retrieval_ranks
+
+__all__ = [
+    "BODY_JOINTS",
+    "BeatAlignmentScore",
+    "Diversity",
+    "FaceL2",
+    "FrechetDistance",
+    "MultimodalDistance",
+    "RPrecision",
+    "beat_alignment_scores",
+    "beats_from_music_features",
+    "beats_from_times",
+    "diversity",
+    "frechet_distance",
+    "gaussian_stats",
+    "kinematic_beats",
+    "retrieval_ranks",
+]
