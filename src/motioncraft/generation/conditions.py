@@ -38,11 +38,27 @@ class Condition:
         return out, mask
 
 
-def load_condition(modality: str, value: AudioInput, *, registry: Any = None) -> Condition:
-    """Features of ``value`` (an audio path, or ``(samples, sample_rate)``) through the modality's plugin."""
+    @classmethod
+    def from_features(cls, modality: str, features: np.ndarray | torch.Tensor, rate: float) -> Condition:
+        """Precomputed features ``(T, D)`` at ``rate`` Hz (e.g. from a built dataset)."""
+        feats = torch.as_tensor(np.asarray(features, dtype=np.float32))
+        if feats.dim() != 2:
+            raise ConfigError(f"{modality} features must be (T, D), got {tuple(feats.shape)}")
+        return cls(modality, feats, float(rate), feats.shape[0] / float(rate), {"kind": "features"})
+
+
+def load_condition(modality: str, value: AudioInput | Condition, *, registry: Any = None) -> Condition:
+    """Features of ``value`` (an audio path, ``(samples, sample_rate)`` or a :class:`Condition`) via the plugin."""
     from motioncraft.plugins.registry import Registry
 
     spec = (registry or Registry.discover()).get(modality)
+    if isinstance(value, Condition):
+        if value.features.shape[1] != spec.feature_dim or abs(value.rate - spec.feature_rate) > 1e-6:
+            raise ConfigError(
+                f"{modality} features are {value.features.shape[1]}-dim at {value.rate} Hz but the installed plugin "
+                f"expects {spec.feature_dim}-dim at {spec.feature_rate} Hz"
+            )
+        return value
     if isinstance(value, tuple):
         if len(value) != 2:
             raise ConfigError(f"{modality}= takes a path or a (samples, sample_rate) pair")
