@@ -124,6 +124,14 @@ def test_blocks_can_be_copied_for_a_control_branch(make_config, randomize, input
     assert branch[0].temporal.qkv.weight.data_ptr() != model.blocks[0].temporal.qkv.weight.data_ptr()
 
 
+def test_blocks_with_experts_can_be_copied_after_a_training_step(make_config, inputs) -> None:
+    model = MotionCraftBackbone(make_config(moe_placement="every")).train()
+    model(**inputs)
+    assert model.aux_loss.requires_grad
+    branch = copy.deepcopy(model.blocks[:1])
+    assert float(branch[0].ff.aux_loss) == 0.0 and model.blocks[0].ff.aux_loss.grad_fn is not None
+
+
 def test_moe_routes_and_exposes_a_finite_aux_loss(make_config, inputs) -> None:
     model = MotionCraftBackbone(make_config(moe_placement="every")).train()
     model(**inputs)
@@ -146,7 +154,11 @@ def test_gradients_reach_every_parameter_after_the_first_update(make_config, inp
         loss = (model(**inputs) - target).square().mean() + 0.01 * model.aux_loss
         loss.backward()
         opt.step()
-    dead = [n for n, p in model.named_parameters() if p.grad is None or not torch.isfinite(p.grad).all() or p.grad.abs().sum() == 0]
+    dead = [
+        n
+        for n, p in model.named_parameters()
+        if p.grad is None or not torch.isfinite(p.grad).all() or p.grad.abs().sum() == 0
+    ]
     assert not dead
 
 

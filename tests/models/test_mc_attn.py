@@ -125,9 +125,7 @@ def _block_inputs(make_config, **overrides):
     return config, h, t_emb, text
 
 
-@pytest.mark.parametrize(
-    ("switch", "module"), [("dynamic_graph", "dynamic"), ("static_graph", "static")]
-)
+@pytest.mark.parametrize(("switch", "module"), [("dynamic_graph", "dynamic"), ("static_graph", "static")])
 def test_switching_a_graph_off_removes_exactly_that_term(make_config, randomize, switch, module) -> None:
     config, h, t_emb, text = _block_inputs(make_config)
     torch.manual_seed(0)

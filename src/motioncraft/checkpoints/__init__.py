@@ -19,3 +19,12 @@ __all__ = [
     "save_model",
     "state_fingerprint",
 ]
+from motioncraft.checkpoints.branch import (  # noqa: E402
+    BRANCH_CONFIG,
+    BRANCH_WEIGHTS,
+    load_branch,
+    read_branch_config,
+    save_branch,
+)
+
+__all__ += ["BRANCH_CONFIG", "BRANCH_WEIGHTS", "load_branch", "read_branch_config", "save_branch"]

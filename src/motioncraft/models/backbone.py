@@ -178,4 +178,7 @@ def print_parameter_table(file: TextIO | None = None, **overrides: object) -> No
             f"{r['with_text_stack'] / 1e6:>7.1f}M {r['paper'] / 1e6:>6.0f}M",
             file=file,
         )
-    print(f"(+text = backbone + {clip_text_stack_parameters() / 1e6:.1f}M: CLIP ViT-B/32 text tower, linear, 2 layers)", file=file)
+    print(
+        f"(+text = backbone + {clip_text_stack_parameters() / 1e6:.1f}M: CLIP ViT-B/32 text tower, linear, 2 layers)",
+        file=file,
+    )

@@ -189,7 +189,9 @@ class BackboneConfig:
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ConfigError(f"backbone config is not valid JSON ({exc.msg} at line {exc.lineno})", path=source) from None
+            raise ConfigError(
+                f"backbone config is not valid JSON ({exc.msg} at line {exc.lineno})", path=source
+            ) from None
         return cls.from_dict(data, source=source)
 
 

@@ -96,26 +96,34 @@ class TemporalAttention(nn.Module):
         if p > 1:
             h, key_mask = _merge_frames(h, frame_mask, p)
         fp = h.shape[1]
-        # (B, Fp, N, 3, heads, dh) -> 3 x (B·N, heads, Fp, dh)
-        q, k, v = self.qkv(h).view(b, fp, n, 3, heads, dh).permute(3, 0, 2, 4, 1, 5).reshape(3, b * n, heads, fp, dh)
-        if self.text_kv is not None and text is not None:
-            length = text.tokens.shape[1]
-            kv_text = self.text_kv(text.tokens).view(b, 1, length, 2, heads, dh).permute(3, 0, 1, 4, 2, 5)
-            kv_text = kv_text.expand(2, b, n, heads, length, dh).reshape(2, b * n, heads, length, dh)
-            k = torch.cat([k, kv_text[0]], dim=2)
-            v = torch.cat([v, kv_text[1]], dim=2)
+        qkv = self.qkv(h)  # (B, Fp, N, 3D)
+        use_text = self.text_kv is not None and text is not None
+        length = text.tokens.shape[1] if use_text else 0
+        # keys/values of one part: its Fp motion tokens followed by the L text tokens, written once
+        # into a (B, N, Fp + L, 2D) buffer whose layout SDPA reads in place (no cat, no permute copies)
+        kv = qkv.new_empty(b, n, fp + length, 2 * d)
+        kv[:, :, :fp] = qkv[..., d:].transpose(1, 2)
+        if use_text:
+            kv[:, :, fp:] = self.text_kv(text.tokens)[:, None]
             if key_mask is not None or text.mask is not None:
                 motion_keys = key_mask if key_mask is not None else h.new_ones(b, fp, dtype=torch.bool)
                 text_keys = text.mask if text.mask is not None else h.new_ones(b, length, dtype=torch.bool)
                 key_mask = torch.cat([motion_keys, text_keys], dim=1)
+        kv = kv.view(b * n, fp + length, 2, heads, dh)
+        q = qkv[..., :d].transpose(1, 2).reshape(b * n, fp, heads, dh)
         attn_mask = None
         if key_mask is not None:
-            attn_mask = key_mask[:, None, None, :].expand(b, n, 1, key_mask.shape[1]).reshape(b * n, 1, 1, -1)
-        y = F.scaled_dot_product_attention(q, k, v, attn_mask=attn_mask, dropout_p=self.dropout if self.training else 0.0)
-        y = self.out(y.view(b, n, heads, fp, dh).permute(0, 3, 1, 2, 4).reshape(b, fp, n, d))
-        if p > 1:
-            y = y.view(b, fp, n, p, d).transpose(2, 3).reshape(b, fp * p, n, d)[:, :f]
-        return y
+            attn_mask = key_mask[:, None, None, :].expand(b, n, 1, fp + length).reshape(b * n, 1, 1, fp + length)
+        y = F.scaled_dot_product_attention(
+            q.transpose(1, 2),
+            kv[:, :, 0].transpose(1, 2),
+            kv[:, :, 1].transpose(1, 2),
+            attn_mask=attn_mask,
+            dropout_p=self.dropout if self.training else 0.0,
+        )
+        # SDPA's output is laid out (B·N, Fp, heads, dh): a free view as (B, N, Fp, D)
+        y = self.out(y.transpose(1, 2).reshape(b, n, fp, d))  # (B, N, Fp, p·D)
+        return y.view(b, n, fp * p, d)[:, :, :f].transpose(1, 2)
 
 
 def _merge_frames(h: Tensor, frame_mask: Tensor | None, p: int) -> tuple[Tensor, Tensor | None]:

@@ -38,6 +38,12 @@ class MixtureOfExperts(nn.Module):
         self.dropout = nn.Dropout(dropout)
         self.aux_loss: Tensor = torch.zeros(())
 
+    def __getstate__(self) -> dict:
+        # the last aux loss is a non-leaf tensor that deepcopy/pickle refuse: copies start without it
+        state = dict(super().__getstate__())
+        state["aux_loss"] = torch.zeros(())
+        return state
+
     def route(self, x: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """Router probabilities ``(T, E)``, chosen experts ``(T, k)`` and their mixing weights ``(T, k)``."""
         probs = self.router(x).float().softmax(dim=-1)

@@ -32,6 +32,8 @@ class TextToMotionModel(nn.Module):
         self.backbone = MotionCraftBackbone(backbone)
         self.register_buffer("mean", torch.zeros(FRAME_DIM))
         self.register_buffer("std", torch.ones(FRAME_DIM))
+        #: which of the 322 values the training data really had (the others were neutral fill)
+        self.register_buffer("present", torch.ones(FRAME_DIM, dtype=torch.bool))
 
     # -- configuration ---------------------------------------------------------------------
     def config(self) -> dict[str, Any]:
@@ -42,14 +44,16 @@ class TextToMotionModel(nn.Module):
     def from_config(cls, config: dict[str, Any]) -> TextToMotionModel:
         return cls(BackboneConfig.from_dict(dict(config["backbone"])), dict(config["text"]))
 
-    def set_statistics(self, mean: Tensor, std: Tensor) -> None:
-        """Install the training data's per-value mean/std (322,)."""
+    def set_statistics(self, mean: Tensor, std: Tensor, present: Tensor | None = None) -> None:
+        """Install the training data's per-value mean/std (322,) and which values it had."""
         mean = torch.as_tensor(mean, dtype=torch.float32).reshape(FRAME_DIM)
         std = torch.as_tensor(std, dtype=torch.float32).reshape(FRAME_DIM)
         if not (torch.isfinite(mean).all() and torch.isfinite(std).all() and (std > 0).all()):
             raise ValueError("normalisation statistics must be finite with a positive std")
         self.mean.copy_(mean)
         self.std.copy_(std)
+        if present is not None:
+            self.present.copy_(torch.as_tensor(present, dtype=torch.bool).reshape(FRAME_DIM))
 
     def normalize(self, motion: Tensor) -> Tensor:
         return (motion - self.mean) / self.std

@@ -4,3 +4,6 @@ from motioncraft.training.callbacks import ExportModel
 from motioncraft.training.text_to_motion import NonFiniteLossError, TextToMotion, cosine_with_warmup
 
 __all__ = ["ExportModel", "NonFiniteLossError", "TextToMotion", "cosine_with_warmup"]
+from motioncraft.training.control import ControlTraining, ExportBranch, feature_statistics  # noqa: E402
+
+__all__ += ["ControlTraining", "ExportBranch", "feature_statistics"]

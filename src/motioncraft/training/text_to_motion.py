@@ -72,7 +72,9 @@ class TextToMotion(L.LightningModule):
         datamodule = getattr(self.trainer, "datamodule", None) if self._trainer is not None else None
         stats = getattr(datamodule, "stats", None)
         if stats is not None and not self._stats_installed and stage == "fit":
-            self.model.set_statistics(torch.as_tensor(stats.mean), torch.as_tensor(stats.std))
+            self.model.set_statistics(
+                torch.as_tensor(stats.mean), torch.as_tensor(stats.std), torch.as_tensor(stats.count) > 0
+            )
             self._stats_installed = True
 
     # -- loss ---------------------------------------------------------------------------

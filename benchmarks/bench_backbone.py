@@ -1,0 +1,360 @@
+"""Backbone benchmark: MotionCraft-Tiny vs an MDM-sized plain transformer, fp32 eager on the CPU.
+
+    python benchmarks/bench_backbone.py [--quick] [--threads N] [--compile] [--bf16]
+
+Measures, for a 196-frame clip and 77 text tokens (both models get the same 77 token states):
+  * one GUIDED denoising step (conditional + unconditional rows batched as 2) of each model;
+  * analytic FLOPs of both (formulas in ``tiny_flops`` / ``mdm_flops``; checked against
+    ``torch.utils.flop_counter``) and the achieved FLOP/s as a fraction of a measured fp32 GEMM peak;
+  * training samples/s at batch 32 (forward + backward + Adam step, x0 MSE loss);
+  * the per-sample cost of a guided step at batch 32 vs batch 1;
+  * optionally ``torch.compile`` and bf16 autocast gains.
+Timings interleave the two models and report the minimum over repeats (the machine may be shared).
+DDIM-50 vs DDPM-1000 wall time needs the samplers: see ``sampler_timing`` (a labelled hook).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import ctypes.util
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+from torch.utils.flop_counter import FlopCounterMode
+
+from motioncraft.models import BackboneConfig, MotionCraftBackbone, count_parameters, sinusoidal_embedding
+from motioncraft.motion.layout import FRAME_DIM, NUM_PARTS
+
+FRAMES = 196
+TEXT_TOKENS = 77
+TEXT_DIM = 512
+
+
+# -- the baseline -------------------------------------------------------------------------------
+class MDMSized(nn.Module):
+    """A plain transformer encoder the size of MDM: 8 layers, width 512, 4 heads, FF 1024, GELU.
+
+    Sequence = [timestep token ; 77 projected text tokens ; 196 frame tokens] (274 tokens).
+    """
+
+    def __init__(self, width: int = 512, ff: int = 1024, layers: int = 8, heads: int = 4, text_dim: int = TEXT_DIM):
+        super().__init__()
+        self.width = width
+        self.frame_in = nn.Linear(FRAME_DIM, width)
+        self.text_in = nn.Linear(text_dim, width)
+        self.time_mlp = nn.Sequential(nn.Linear(width, width), nn.SiLU(), nn.Linear(width, width))
+        self.pos = nn.Parameter(torch.randn(1 + TEXT_TOKENS + FRAMES, width) * 0.02)
+        layer = nn.TransformerEncoderLayer(width, heads, ff, dropout=0.0, activation="gelu", batch_first=True)
+        self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+        self.frame_out = nn.Linear(width, FRAME_DIM)
+
+    def forward(self, x_t: Tensor, t: Tensor, text: Tensor, text_mask: Tensor) -> Tensor:
+        b, f, _ = x_t.shape
+        t_tok = self.time_mlp(sinusoidal_embedding(t, self.width))[:, None]
+        h = torch.cat([t_tok, self.text_in(text), self.frame_in(x_t)], dim=1)
+        h = h + self.pos[: h.shape[1]]
+        pad = torch.cat([text_mask.new_zeros(b, 1), ~text_mask, text_mask.new_zeros(b, f)], dim=1)
+        return self.frame_out(self.encoder(h, src_key_padding_mask=pad)[:, -f:])
+
+
+# -- analytic FLOPs (1 multiply-add = 2 FLOPs) -----------------------------------------------------
+def tiny_flops(c: BackboneConfig, batch: int, frames: int = FRAMES, text: int = TEXT_TOKENS) -> dict[str, int]:
+    """Matmul FLOPs of one backbone forward pass, as executed, split into dense layers and attention.
+
+    T = B·F·N part tokens (N = 12), S = ceil(F/p) patch tokens per part, L text tokens. Per block:
+      static graph   2·T·D² (W_s) + 2·B·F·N²·D (Â_s mixing)
+      dynamic graph  8·T·D² (qkv + out)            attention 4·B·F·N²·D
+      temporal       2·B·S·N·pD·3D + 2·B·S·N·D·pD (qkv, out) + 4·B·L·D_text·D (text k, v)
+                                                    attention 4·B·N·S·(S+L)·D
+      stylization    2 x (2·T·D² + 2·B·D_time·2ND)
+      feed-forward   4·T·D·FF   (or MoE: 2·T·D·E router + top_k·4·T·D·H experts)
+    plus the part encoder and decoder (one dense GEMM each, 2·B·F·322·N·D), the timestep MLP
+    (4·B·D_time²) and, with moe_placement="last", one MoE after the last block.
+    """
+    n, d, p = NUM_PARTS, c.part_dim, c.temporal_patch
+    t_tok = batch * frames * n
+    s = -(-frames // p)
+    length = text if c.temporal_text else 0
+    dense = attention = 0
+    if c.static_graph:
+        dense += 2 * t_tok * d * d + 2 * batch * frames * n * n * d
+    if c.dynamic_graph:
+        dense += 8 * t_tok * d * d
+        attention += 4 * batch * frames * n * n * d
+    dense += 2 * batch * s * n * (p * d) * 3 * d + 2 * batch * s * n * d * (p * d) + 4 * batch * length * c.text_dim * d
+    attention += 4 * batch * n * s * (s + length) * d
+    dense += 2 * (2 * t_tok * d * d + 2 * batch * c.time_embed_dim * 2 * n * d)
+    moe = 2 * t_tok * d * c.num_experts + c.top_k * 4 * t_tok * d * c.expert_dim
+    dense += moe if c.moe_placement == "every" else 4 * t_tok * d * c.ff_dim
+    dense, attention = c.num_layers * dense, c.num_layers * attention
+    dense += 2 * (2 * batch * frames * FRAME_DIM * n * d) + 4 * batch * c.time_embed_dim * c.time_embed_dim
+    if c.moe_placement == "last":
+        dense += moe
+    return {"dense": dense, "attention": attention, "total": dense + attention}
+
+
+def mdm_flops(m: MDMSized, batch: int, frames: int = FRAMES, text: int = TEXT_TOKENS) -> dict[str, int]:
+    """S = 1 + L + F tokens of width d: per layer 8·S·d² (qkv, out) + 4·S·d·FF dense and 4·S²·d attention,
+    plus the input/output linears 4·F·322·d + 2·L·512·d and the timestep MLP 4·d²."""
+    d = m.width
+    ff = m.encoder.layers[0].linear1.out_features
+    layers = len(m.encoder.layers)
+    s = 1 + text + frames
+    dense = batch * (
+        layers * (8 * s * d * d + 4 * s * d * ff) + 4 * frames * FRAME_DIM * d + 2 * text * TEXT_DIM * d + 4 * d * d
+    )
+    attention = batch * layers * 4 * s * s * d
+    return {"dense": dense, "attention": attention, "total": dense + attention}
+
+
+def counted_flops(fn: Callable[[], object]) -> int:
+    """FLOPs seen by ``torch.utils.flop_counter`` (it does not count the CPU flash-attention kernel)."""
+    with FlopCounterMode(display=False) as counter:
+        fn()
+    return counter.get_total_flops()
+
+
+def tune_malloc() -> bool:
+    """Keep freed memory in glibc's heap instead of returning it to the OS.
+
+    Eager PyTorch on CPU allocates fresh activation buffers every op; with glibc's default thresholds
+    large buffers are mmap-ed and page-faulted anew each time, which costs more than the small GEMMs
+    of a 64-wide model. Same effect as ``MALLOC_MMAP_THRESHOLD_``/``MALLOC_TRIM_THRESHOLD_`` (or jemalloc).
+    """
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        m_trim_threshold, m_top_pad, m_mmap_threshold = -1, -2, -3
+        settings = ((m_mmap_threshold, 32 << 20), (m_trim_threshold, (1 << 31) - 1), (m_top_pad, 256 << 20))
+        return all(libc.mallopt(option, value) == 1 for option, value in settings)
+    except (OSError, AttributeError):
+        return False
+
+
+# -- timing helpers -------------------------------------------------------------------------------
+@dataclass
+class Timing:
+    wall: list[float]
+    cpu: list[float]
+
+    @property
+    def best(self) -> float:
+        return min(self.wall)
+
+    @property
+    def median(self) -> float:
+        return statistics.median(self.wall)
+
+    @property
+    def best_cpu(self) -> float:
+        return min(self.cpu)
+
+
+def interleaved(fns: dict[str, Callable[[], object]], repeats: int, warmup: int = 1) -> dict[str, Timing]:
+    """Time each function ``repeats`` times, alternating between them so load changes hit all alike.
+
+    Records wall time and this process's CPU time (on a shared machine the CPU time of a 1-thread run
+    is the steadier number).
+    """
+    for fn in fns.values():
+        for _ in range(warmup):
+            fn()
+    out = {name: Timing([], []) for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            cpu, wall = time.process_time(), time.perf_counter()
+            fn()
+            out[name].wall.append(time.perf_counter() - wall)
+            out[name].cpu.append(time.process_time() - cpu)
+    return out
+
+
+def guided_inputs(batch: int, gen: torch.Generator) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """``batch`` samples as 2·batch rows: conditional rows, then unconditional rows (all text masked)."""
+    x = torch.randn(batch, FRAMES, FRAME_DIM, generator=gen).repeat(2, 1, 1)
+    t = torch.randint(0, 1000, (batch,), generator=gen).repeat(2)
+    text = torch.randn(batch, TEXT_TOKENS, TEXT_DIM, generator=gen).repeat(2, 1, 1)
+    mask = torch.ones(2 * batch, TEXT_TOKENS, dtype=torch.bool)
+    mask[batch:] = False
+    return x, t, text, mask
+
+
+def mdm_mask(mask: Tensor) -> Tensor:
+    # nn.MultiheadAttention's fast path refuses rows whose keys are all masked: keep one text token
+    mask = mask.clone()
+    mask[:, 0] = True
+    return mask
+
+
+def train_step_fn(model: nn.Module, batch: int, gen: torch.Generator, mdm: bool) -> Callable[[], None]:
+    opt = torch.optim.Adam(model.parameters(), lr=2e-4)
+    x0 = torch.randn(batch, FRAMES, FRAME_DIM, generator=gen)
+    x_t = x0 + torch.randn(x0.shape, generator=gen)
+    t = torch.randint(0, 1000, (batch,), generator=gen)
+    text = torch.randn(batch, TEXT_TOKENS, TEXT_DIM, generator=gen)
+    mask = torch.ones(batch, TEXT_TOKENS, dtype=torch.bool)
+
+    def step() -> None:
+        opt.zero_grad(set_to_none=True)
+        pred = model(x_t, t, text, mask)
+        loss = (pred - x0).square().mean()
+        if not mdm:
+            loss = loss + 0.01 * model.aux_loss
+        loss.backward()
+        opt.step()
+
+    return step
+
+
+def sampler_timing(step_seconds: float) -> str:
+    """HOOK for the integrator: DDIM-50 vs DDPM-1000 wall time needs ``motioncraft.diffusion``.
+
+    Until the samplers exist this only extrapolates from one measured guided step (labelled as such).
+    """
+    return (
+        "samplers not measured here (integrator hook `sampler_timing`); extrapolated from one guided step: "
+        f"DDIM-50 ≈ {50 * step_seconds:.2f} s, DDPM-1000 ≈ {1000 * step_seconds:.1f} s per clip"
+    )
+
+
+# -- main -----------------------------------------------------------------------------------------
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, Tiny-only training at batch 8 (< 60 s)")
+    ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads (default 1; 0 = torch's default)")
+    ap.add_argument("--no-malloc-tuning", action="store_true", help="keep glibc's default malloc thresholds")
+    ap.add_argument("--compile", action="store_true", help="also time torch.compile(Tiny)")
+    ap.add_argument("--bf16", action="store_true", help="also time bf16 autocast")
+    args = ap.parse_args(argv)
+    tuned = False if args.no_malloc_tuning else tune_malloc()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    repeats = 4 if args.quick else 10
+    gen = torch.Generator().manual_seed(0)
+    torch.manual_seed(0)
+
+    config = BackboneConfig.named("tiny")
+    tiny = MotionCraftBackbone(config).eval()
+    mdm = MDMSized().eval()
+    print(
+        f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), fp32 eager, malloc tuning {'on' if tuned else 'off'}"
+    )
+    print(
+        f"clip: {FRAMES} frames; text: {TEXT_TOKENS} token states of width {TEXT_DIM} for both models "
+        "(conditional row: all real; unconditional row: all masked)"
+    )
+    print(
+        f"parameters: Tiny backbone {count_parameters(tiny) / 1e6:.2f}M, MDM-sized {count_parameters(mdm) / 1e6:.2f}M"
+    )
+
+    x, t, text, mask = guided_inputs(1, gen)
+    m_mask = mdm_mask(mask)
+    n = 1024 if args.quick else 2048
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    with torch.inference_mode():
+        times = interleaved(
+            {
+                "gemm": lambda: torch.mm(a, b),
+                "tiny": lambda: tiny(x, t, text, mask),
+                "mdm": lambda: mdm(x, t, text, m_mask),
+            },
+            repeats,
+            warmup=2,
+        )
+    peak = 2 * n**3 / times["gemm"].best
+    peak_cpu = 2 * n**3 / times["gemm"].best_cpu
+    flops = {"tiny": tiny_flops(config, 2), "mdm": mdm_flops(mdm, 2)}
+    with torch.no_grad():
+        mdm.train()  # the eval fast path is one fused op the FLOP counter cannot see
+        counted = {
+            "tiny": counted_flops(lambda: tiny(x, t, text, mask)),
+            "mdm": counted_flops(lambda: mdm(x, t, text, m_mask)),
+        }
+        mdm.eval()
+    print(
+        f"fp32 GEMM peak (torch.mm {n}^3, best of {repeats}): {peak / 1e9:.1f} GFLOP/s wall, {peak_cpu / 1e9:.1f} by CPU time"
+    )
+    print(
+        "\nguided step (1 sample = 2 rows)  best ms  median  cpu ms   GFLOP total (dense counted/analytic)  "
+        "GFLOP/s  % peak"
+    )
+    for name, label in (("tiny", "MotionCraft-Tiny"), ("mdm", "MDM-sized transformer")):
+        tm, fl = times[name], flops[name]
+        rate = fl["total"] / tm.best
+        print(
+            f"  {label:<28} {tm.best * 1e3:8.1f} {tm.median * 1e3:7.1f} {tm.best_cpu * 1e3:7.1f}   "
+            f"{fl['total'] / 1e9:6.2f} ({counted[name] / 1e9:.2f}/{fl['dense'] / 1e9:.2f})"
+            f"                {rate / 1e9:7.1f} {100 * rate / peak:6.1f}%"
+        )
+    print(
+        f"  Tiny / MDM time: {times['tiny'].best / times['mdm'].best:.2f} wall, "
+        f"{times['tiny'].best_cpu / times['mdm'].best_cpu:.2f} CPU (target <= 0.50); "
+        f"FLOPs ratio {flops['tiny']['total'] / flops['mdm']['total']:.2f}; "
+        f"Tiny at {100 * flops['tiny']['total'] / times['tiny'].best_cpu / peak_cpu:.0f}% of peak by CPU time (target >= 50%)"
+    )
+
+    # per-sample cost at batch 32 vs batch 1
+    xb, tb, textb, maskb = guided_inputs(32, gen)
+    chunk = 2  # samples per call when the batch is split (4 rows: activations stay in cache)
+
+    def chunked() -> None:
+        for i in range(0, 32, chunk):
+            rows = torch.cat([torch.arange(i, i + chunk), torch.arange(32 + i, 32 + i + chunk)])
+            tiny(xb[rows], tb[rows], textb[rows], maskb[rows])
+
+    with torch.inference_mode():
+        big = interleaved({"whole": lambda: tiny(xb, tb, textb, maskb), "chunked": chunked}, 1 if args.quick else 2)
+    rate32 = tiny_flops(config, 64)["total"] / big["whole"].best
+    print(
+        f"\nguided step per sample: batch 1 {times['tiny'].best * 1e3:.1f} ms; batch 32 in one call "
+        f"{big['whole'].best / 32 * 1e3:.1f} ms ({rate32 / 1e9:.1f} GFLOP/s, {100 * rate32 / peak:.0f}% of peak: "
+        f"activations spill the caches); batch 32 as {32 // chunk} calls of {chunk} {big['chunked'].best / 32 * 1e3:.1f} ms"
+    )
+
+    # training
+    train_batch = 8 if args.quick else 32
+    tiny.train()
+    train = {"tiny": train_step_fn(tiny, train_batch, gen, mdm=False)}
+    if not args.quick:
+        mdm.train()
+        train["mdm"] = train_step_fn(mdm, train_batch, gen, mdm=True)
+    tt = interleaved(train, 1 if args.quick else 2)
+    print(f"\ntraining, batch {train_batch} (forward + backward + Adam, x0 MSE loss)")
+    for name, tm in tt.items():
+        print(f"  {name:<5} {tm.best:6.2f} s/step  {train_batch / tm.best:6.1f} samples/s")
+    tiny.eval()
+    mdm.eval()
+
+    if args.compile:
+        compiled = torch.compile(tiny)
+        with torch.inference_mode():
+            start = time.perf_counter()
+            compiled(x, t, text, mask)
+            warm = time.perf_counter() - start
+            ct = interleaved({"c": lambda: compiled(x, t, text, mask), "e": lambda: tiny(x, t, text, mask)}, repeats)
+        print(
+            f"\ntorch.compile (first call {warm:.0f} s): {ct['c'].best * 1e3:.1f} ms vs eager {ct['e'].best * 1e3:.1f} ms "
+            f"({ct['e'].best / ct['c'].best:.2f}x)"
+        )
+    if args.bf16:
+
+        def bf16() -> None:
+            with torch.autocast("cpu", dtype=torch.bfloat16):
+                tiny(x, t, text, mask)
+
+        with torch.inference_mode():
+            bt = interleaved({"bf16": bf16, "fp32": lambda: tiny(x, t, text, mask)}, repeats)
+        print(
+            f"\nbf16 autocast: {bt['bf16'].best * 1e3:.1f} ms vs fp32 {bt['fp32'].best * 1e3:.1f} ms "
+            f"({bt['fp32'].best / bt['bf16'].best:.2f}x)"
+        )
+
+    print("\n" + sampler_timing(times["tiny"].best))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,52 @@
+# Speech-to-gesture control branch (paper setting): frozen MotionCraft-Mix backbone, MC-Bench BEAT2
+# Stage 2 (DESIGN.md §5-6): a copy of the first K = 2 of the backbone's 4 blocks, zero-initialised links,
+# 2-dim prosody features, 64-frame windows stride 64, 10% condition dropout. The paper gives no stage-2
+# optimiser settings; we reuse stage 1's (Adam 2e-4 -> 2e-5 cosine, batch 64 per GPU). max_steps is our choice.
+# Needs the stage-1 model (recipe t2m/mix-mcbench) in runs/t2m-mix-mcbench/model. Writes runs/s2g-mcbench/branch.
+# Paper ablation: model.init_args.unfreeze=local (authors' code) or full.
+modalities: [speech]
+seed_everything: 0
+model:
+  class_path: motioncraft.training.ControlTraining
+  init_args:
+    backbone: runs/t2m-mix-mcbench/model
+    modality: speech
+    num_blocks: 2
+    unfreeze: none
+    cond_dropout: 0.1
+    text_guidance_training: independent
+    lr: 2.0e-4
+    min_lr: 2.0e-5
+    warmup_steps: 500
+data:
+  class_path: motioncraft.data.datamodule.MotionDataModule
+  init_args:
+    data_dir: data/mcbench/beat2
+    task: s2g
+    window: 64
+    stride: 64
+    batch_size: 64
+    num_workers: 8
+trainer:
+  max_steps: 100000
+  accelerator: auto
+  devices: auto
+  strategy: auto
+  precision: bf16-mixed
+  default_root_dir: runs/s2g-mcbench
+  log_every_n_steps: 50
+  val_check_interval: 2000
+  check_val_every_n_epoch: null
+  gradient_clip_val: 1.0
+  logger:
+    - class_path: lightning.pytorch.loggers.CSVLogger
+      init_args: {save_dir: runs/s2g-mcbench, name: logs}
+    - class_path: lightning.pytorch.loggers.TensorBoardLogger
+      init_args: {save_dir: runs/s2g-mcbench, name: tb}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {dirpath: runs/s2g-mcbench/checkpoints, save_last: true, every_n_train_steps: 5000, save_top_k: -1}
+    - class_path: lightning.pytorch.callbacks.RichProgressBar
+    - class_path: lightning.pytorch.callbacks.LearningRateMonitor
+      init_args: {logging_interval: step}
+    - class_path: motioncraft.training.ExportBranch

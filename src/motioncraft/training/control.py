@@ -1,0 +1,421 @@
+"""Stage 2: train one plug-and-play control branch on a frozen stage-1 model (DESIGN.md §5).
+
+``ControlTraining(backbone="runs/t2m-tiny-synth/model", modality="speech")`` loads the stage-1 bundle,
+builds a :class:`~motioncraft.models.control_branch.ControlBranch` from the installed plugin's spec and
+trains it with the stage-1 loss (x0 prediction, masked MSE) on ``MotionDataModule(task="s2g"|"m2d")``
+batches. ``unfreeze`` selects what else trains (table :data:`UNFREEZE`):
+
+* ``"none"`` (default): only the branch. The base model (part encoders/decoders, blocks, text encoder)
+  has ``requires_grad=False``, stays in eval mode (no dropout), is never in the optimiser and is left
+  out of Lightning checkpoints, so it is bit-identical after training and branches stay hot-swappable.
+* ``"local"``: also the backbone's part encoders and decoders (the authors' code).
+* ``"full"``: everything stage 1 trained (the paper's ablation).
+
+With ``local``/``full`` the backbone changes, so :class:`ExportBranch` also writes the tuned model
+bundle next to the branch, and the branch records the tuned backbone's id.
+
+Conditions are dropped for classifier-free guidance: the control with probability ``cond_dropout``
+(a dropped row has no branch residual, exactly what guidance's "off" means), the text according to
+``text_guidance_training``: ``"independent"`` (its own dropout ``text_dropout``, default
+``cond_dropout``: all four on/off combinations are seen, for compositional or nested guidance),
+``"joint"`` (text dropped together with the control: one shared null) or ``"never"`` (no text in stage 2).
+
+The batches are normalised with the stage-2 dataset's statistics; they are mapped into the base
+model's space (the statistics it was trained and generates with) before the loss.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Literal
+
+import lightning as L
+import numpy as np
+import torch
+from lightning.pytorch.utilities import rank_zero_only
+from torch import Tensor
+
+from motioncraft.checkpoints import load_model, read_bundle_config, save_model, state_fingerprint
+from motioncraft.checkpoints.branch import save_branch
+from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
+from motioncraft.errors import ConfigError
+from motioncraft.models.control_branch import ControlBranch
+from motioncraft.models.controlled import ControlledModel
+from motioncraft.motion.layout import FRAME_DIM
+from motioncraft.training.text_to_motion import NonFiniteLossError, cosine_with_warmup
+
+Unfreeze = Literal["none", "local", "full"]
+TextGuidanceTraining = Literal["independent", "joint", "never"]
+
+#: What trains besides the branch: name prefixes inside the base model, or None for "what stage 1 trained".
+UNFREEZE: dict[str, tuple[str, ...] | None] = {
+    "none": (),
+    "local": ("backbone.encoder.", "backbone.decoder."),
+    "full": None,
+}
+#: How stage 2 drops the text, from the control's keep mask and a draw of the text's own dropout.
+TEXT_KEEP: dict[str, Callable[[Tensor, Callable[[], Tensor]], Tensor]] = {
+    "independent": lambda keep_control, draw: draw(),
+    "joint": lambda keep_control, draw: keep_control,
+    "never": lambda keep_control, draw: torch.zeros_like(keep_control),
+}
+#: Hyperparameters that must match when resuming from a checkpoint.
+_LAYOUT_KEYS = ("modality", "num_blocks", "cond_dim", "unfreeze", "encoder")
+_BASE_PREFIX = "model.base."
+_BACKBONE_ID_KEY = "motioncraft_backbone_id"
+
+
+class ControlTraining(L.LightningModule):
+    """Stage-2 training of one control branch (see the module docstring).
+
+    Args:
+        backbone: folder of the stage-1 model bundle (``<run>/model``).
+        modality: the condition modality; its plugin must be installed.
+        num_blocks, cond_dim: branch size (default: the plugin's :class:`BranchDefaults`).
+        unfreeze: ``"none"`` | ``"local"`` | ``"full"``.
+        encoder: extra constructor options of the plugin's condition encoder (e.g. ``{hidden_dim: 64}``).
+        cond_dropout, text_dropout, text_guidance_training: condition dropout for guidance.
+        lr, min_lr, weight_decay, warmup_steps: Adam with linear warm-up and cosine decay, as stage 1.
+        diffusion_steps, beta_start, beta_end: the noise schedule; default (None): the one the bundle records
+            (stage 1's), else 1000 linear steps 1e-4 -> 0.02. A value contradicting the bundle is an error.
+        aux_loss_weight: weight of the MoE load-balancing loss of MoE layers that train.
+    """
+
+    def __init__(
+        self,
+        backbone: str,
+        modality: str,
+        num_blocks: int | None = None,
+        cond_dim: int | None = None,
+        unfreeze: Unfreeze = "none",
+        encoder: dict[str, Any] | None = None,
+        cond_dropout: float = 0.1,
+        text_dropout: float | None = None,
+        text_guidance_training: TextGuidanceTraining = "independent",
+        lr: float = 2e-4,
+        min_lr: float = 2e-5,
+        weight_decay: float = 0.0,
+        warmup_steps: int = 0,
+        diffusion_steps: int | None = None,
+        beta_start: float | None = None,
+        beta_end: float | None = None,
+        aux_loss_weight: float = 0.01,
+    ):
+        super().__init__()
+        if unfreeze not in UNFREEZE:
+            raise ConfigError(f"unfreeze must be one of {', '.join(UNFREEZE)}, got {unfreeze!r}")
+        if text_guidance_training not in TEXT_KEEP:
+            raise ConfigError(
+                f"text_guidance_training must be one of {', '.join(TEXT_KEEP)}, got {text_guidance_training!r}"
+            )
+        for name, p in (("cond_dropout", cond_dropout), ("text_dropout", text_dropout)):
+            if p is not None and not 0.0 <= p < 1.0:
+                raise ConfigError(f"{name} must be in [0, 1), got {p}")
+        if lr <= 0 or min_lr < 0 or min_lr > lr:
+            raise ConfigError(f"need 0 <= min_lr <= lr and lr > 0, got lr={lr}, min_lr={min_lr}")
+        self.save_hyperparameters()
+        from motioncraft.plugins.registry import Registry
+
+        registry = Registry.discover()
+        self.spec = registry.get(modality)  # PluginError naming the package when it is missing
+        self.plugin_record = next(r for r in registry.records if r.name == modality and r.ok)
+        base = load_model(backbone)
+        self.source_backbone_id = state_fingerprint(base.backbone)
+        self._stage1_trainable = {n for n, p in base.named_parameters() if p.requires_grad}
+        branch = ControlBranch.for_modality(base.backbone, self.spec, num_blocks, cond_dim, encoder)
+        self.model = ControlledModel(base, {modality: branch})
+        self.schedule = stage1_schedule(backbone, diffusion_steps, beta_start, beta_end)
+        self.diffusion = GaussianDiffusion(**self.schedule)
+        # the stage-2 dataset's statistics (batches arrive normalised with them); set in setup()
+        self.register_buffer("data_mean", torch.zeros(FRAME_DIM), persistent=False)
+        self.register_buffer("data_std", torch.ones(FRAME_DIM), persistent=False)
+        self._renormalize = False
+        self._feature_stats_installed = False
+        self._freeze()
+        self.train()
+
+    # -- what trains -------------------------------------------------------------------
+    @property
+    def branch(self) -> ControlBranch:
+        return self.model.branches[self.hparams.modality]
+
+    def _freeze(self) -> None:
+        prefixes = UNFREEZE[self.hparams.unfreeze]
+        for name, p in self.model.base.named_parameters():
+            p.requires_grad_(name in self._stage1_trainable if prefixes is None else name.startswith(prefixes))
+        self.branch.requires_grad_(True)
+
+    def train(self, mode: bool = True) -> ControlTraining:
+        """Train mode for what trains; the frozen base stays in eval mode (no dropout)."""
+        super().train(mode)
+        prefixes = UNFREEZE[self.hparams.unfreeze]
+        if prefixes is not None:
+            self.model.base.eval()
+            for name, child in self.model.base.named_modules():
+                if name and f"{name}.".startswith(prefixes):
+                    child.train(mode)
+        return self
+
+    # -- data ----------------------------------------------------------------------------
+    def setup(self, stage: str) -> None:
+        datamodule = getattr(self.trainer, "datamodule", None) if self._trainer is not None else None
+        if datamodule is None:
+            return
+        self._check_window(datamodule)
+        stats = getattr(datamodule, "stats", None)
+        if stats is not None:
+            mean = torch.as_tensor(np.asarray(stats.mean), dtype=torch.float32)
+            std = torch.as_tensor(np.asarray(stats.std), dtype=torch.float32)
+            base = self.model.base
+            self._renormalize = not (torch.equal(mean, base.mean.cpu()) and torch.equal(std, base.std.cpu()))
+            self.data_mean.copy_(mean)
+            self.data_std.copy_(std)
+        if stage == "fit" and not self._feature_stats_installed and getattr(datamodule, "stores", None):
+            mean, std = feature_statistics(datamodule.stores, self.hparams.modality)
+            self.branch.encoder.set_feature_stats(torch.as_tensor(mean), torch.as_tensor(std))
+            self._feature_stats_installed = True
+
+    def _check_window(self, datamodule: Any) -> None:
+        config = self.model.base.backbone.config
+        window = getattr(datamodule, "window", None)
+        if config.positional == "learned" and window is not None and window > config.max_frames:
+            raise ConfigError(
+                f"data window of {window} frames exceeds the backbone's max_frames={config.max_frames}; "
+                "use a smaller data.window"
+            )
+
+    def to_model_space(self, motion: Tensor, present: Tensor) -> Tensor:
+        """Batch motion normalised with the dataset's statistics -> the base model's normalised space."""
+        if not self._renormalize:
+            return motion
+        base = self.model.base
+        x = base.normalize(motion * self.data_std + self.data_mean)
+        mask = present.to(device=x.device, dtype=torch.bool).unsqueeze(-2)
+        return torch.where(mask, x, torch.zeros((), dtype=x.dtype, device=x.device))
+
+    # -- loss ----------------------------------------------------------------------------
+    def _keep_masks(self, b: int, device: torch.device, generator: torch.Generator | None) -> tuple[Tensor, Tensor]:
+        hp = self.hparams
+        keep_c = torch.ones(b, dtype=torch.bool, device=device)
+        if self.training and hp.cond_dropout > 0:
+            keep_c = condition_dropout(b, hp.cond_dropout, generator=generator, device=device)
+        p = hp.cond_dropout if hp.text_dropout is None else hp.text_dropout
+
+        def draw() -> Tensor:
+            if not self.training or p == 0:
+                return torch.ones(b, dtype=torch.bool, device=device)
+            return condition_dropout(b, p, generator=generator, device=device)
+
+        return keep_c, TEXT_KEEP[hp.text_guidance_training](keep_c, draw)
+
+    def diffusion_loss(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> dict[str, Tensor]:
+        modality = self.hparams.modality
+        if modality not in batch.get("cond", {}):
+            raise ConfigError(
+                f"the batches carry no {modality!r} features; use MotionDataModule(task=..., modality=...)"
+            )
+        x0 = self.to_model_space(batch["motion"], batch["present"])
+        b = x0.shape[0]
+        t = torch.randint(0, self.diffusion.num_steps, (b,), device=x0.device, generator=generator)
+        noise = torch.randn(x0.shape, device=x0.device, dtype=x0.dtype, generator=generator)
+        x_t = self.diffusion.q_sample(x0, t, noise)
+        keep_c, keep_t = self._keep_masks(b, x0.device, generator)
+        captions = [c if k else None for c, k in zip(batch["caption"], keep_t.tolist(), strict=True)]
+        text = self.model.base.encode_text(captions)
+        conds = {modality: (batch["cond"][modality], batch["cond_mask"][modality])}
+        pred = self.model(
+            x_t,
+            self.diffusion.model_timesteps(t),
+            text,
+            batch["frame_mask"],
+            conds,
+            active={modality: keep_c},
+        )
+        mse = x0_loss(pred, x0, batch["present"], batch["frame_mask"])
+        aux = self.branch.aux_loss
+        if self.hparams.unfreeze != "none":
+            aux = aux + self.model.base.backbone.aux_loss.to(aux.device)
+        return {"loss": mse + self.hparams.aux_loss_weight * aux, "mse": mse, "aux": aux}
+
+    def training_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
+        out = self.diffusion_loss(batch)
+        if not torch.isfinite(out["loss"]):
+            raise NonFiniteLossError(
+                f"non-finite training loss {out['loss'].item()} at global step {self.global_step} "
+                f"(batch {batch_idx}, ids {list(batch.get('id', []))[:4]}); training stopped, "
+                "the last saved checkpoint is intact"
+            )
+        b = batch["motion"].shape[0]
+        self.log("train/loss", out["loss"], prog_bar=True, batch_size=b)
+        self.log("train/mse", out["mse"], batch_size=b)
+        if out["aux"].requires_grad or out["aux"].item() != 0:
+            self.log("train/moe_aux", out["aux"], batch_size=b)
+        return out["loss"]
+
+    def _eval_step(self, batch: dict[str, Any], batch_idx: int, prefix: str) -> Tensor:
+        generator = torch.Generator(device=batch["motion"].device).manual_seed(1234 + batch_idx)
+        out = self.diffusion_loss(batch, generator=generator)
+        self.log(f"{prefix}/loss", out["loss"], prog_bar=True, batch_size=batch["motion"].shape[0], sync_dist=True)
+        return out["loss"]
+
+    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
+        return self._eval_step(batch, batch_idx, "val")
+
+    def test_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
+        return self._eval_step(batch, batch_idx, "test")
+
+    # -- optimisation ---------------------------------------------------------------------
+    def configure_optimizers(self) -> dict[str, Any]:
+        params = [p for p in self.parameters() if p.requires_grad]
+        optimizer = torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        total = max(1, int(self.trainer.estimated_stepping_batches))
+        scheduler = torch.optim.lr_scheduler.LambdaLR(
+            optimizer, cosine_with_warmup(total, self.hparams.warmup_steps, self.hparams.min_lr / self.hparams.lr)
+        )
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
+
+    # -- checkpoints -----------------------------------------------------------------------
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        checkpoint[_BACKBONE_ID_KEY] = self.source_backbone_id
+        if self.hparams.unfreeze == "none":  # the frozen base is the bundle on disk: keep checkpoints small
+            state = checkpoint["state_dict"]
+            for key in [k for k in state if k.startswith(_BASE_PREFIX)]:
+                del state[key]
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        saved = checkpoint.get("hyper_parameters", {})
+        mine = dict(self.hparams)
+        diffs = [
+            f"{k}={saved[k]!r} (this recipe: {mine.get(k)!r})"
+            for k in _LAYOUT_KEYS
+            if k in saved and saved[k] != mine.get(k)
+        ]
+        if diffs:
+            raise ConfigError("checkpoint was trained with another branch layout: " + ", ".join(diffs))
+        state = checkpoint["state_dict"]
+        if not any(k.startswith(_BASE_PREFIX) for k in state):
+            saved_id = checkpoint.get(_BACKBONE_ID_KEY)
+            if saved_id != self.source_backbone_id:
+                raise ConfigError(
+                    f"checkpoint was trained on backbone {saved_id}, but {self.hparams.backbone} holds backbone "
+                    f"{self.source_backbone_id}"
+                )
+            state.update({_BASE_PREFIX + k: v for k, v in self.model.base.state_dict().items()})
+        self._feature_stats_installed = True  # the checkpoint carries the encoder's feature statistics
+
+    # -- export -----------------------------------------------------------------------------
+    def export(
+        self, branch_dir: str | Path, model_dir: str | Path | None = None, *, extra: dict[str, Any] | None = None
+    ) -> Path:
+        """Write the branch (and, when the backbone was tuned, the tuned model bundle to ``model_dir``)."""
+        base = self.model.base
+        backbone_id = state_fingerprint(base.backbone)
+        tuned = backbone_id != self.source_backbone_id
+        config: dict[str, Any] = {
+            "training": {k: v for k, v in dict(self.hparams).items()},
+            "backbone": {
+                "path": str(self.hparams.backbone),
+                "source_backbone_id": self.source_backbone_id,
+                "tuned": tuned,
+            },
+            **(extra or {}),
+        }
+        if tuned:
+            if model_dir is None:
+                raise ConfigError("the backbone was tuned (unfreeze != 'none'): give a folder for the tuned model")
+            extra_model = {"stage2": {"modality": self.hparams.modality}, "diffusion": dict(self.schedule)}
+            save_model(base, model_dir, extra=extra_model, overwrite=True)
+            config["backbone"]["tuned_model"] = str(model_dir)
+        record = self.plugin_record
+        return save_branch(
+            self.branch,
+            branch_dir,
+            modality=self.hparams.modality,
+            plugin_distribution=record.distribution or self.spec.name,
+            plugin_version=record.version or self.spec.version,
+            backbone_id=backbone_id,
+            config=config,
+            overwrite=True,
+        )
+
+
+class ExportBranch(L.Callback):
+    """At the end of ``fit``, write the branch to ``dirpath`` (default ``<default_root_dir>/branch``).
+
+    When the backbone was tuned (``unfreeze`` local/full) the tuned model bundle goes to ``model_dirpath``
+    (default ``<default_root_dir>/model``); the branch then only fits that model.
+    """
+
+    def __init__(self, dirpath: str | None = None, model_dirpath: str | None = None):
+        self.dirpath = dirpath
+        self.model_dirpath = model_dirpath
+
+    def targets(self, trainer: L.Trainer) -> tuple[Path, Path]:
+        root = Path(trainer.default_root_dir)
+        return (
+            Path(self.dirpath) if self.dirpath else root / "branch",
+            Path(self.model_dirpath) if self.model_dirpath else root / "model",
+        )
+
+    @rank_zero_only
+    def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if not isinstance(pl_module, ControlTraining):
+            return
+        branch_dir, model_dir = self.targets(trainer)
+        extra = {"run": {"global_step": int(trainer.global_step), "epoch": int(trainer.current_epoch)}}
+        datamodule = getattr(trainer, "datamodule", None)
+        if datamodule is not None and getattr(datamodule, "data_dirs", None):
+            extra["run"]["data"] = [str(d) for d in datamodule.data_dirs]
+        pl_module.export(branch_dir, model_dir, extra=extra)
+
+
+#: the schedule stage 1 uses unless its bundle records another (DESIGN.md §4)
+DEFAULT_SCHEDULE = {"num_steps": 1000, "beta_start": 1e-4, "beta_end": 0.02}
+
+
+def stage1_schedule(
+    backbone: str | Path,
+    num_steps: int | None = None,
+    beta_start: float | None = None,
+    beta_end: float | None = None,
+) -> dict[str, Any]:
+    """The noise schedule for stage 2: the bundle's recorded one, with explicit values checked against it."""
+    folder, config = read_bundle_config(backbone)
+    recorded = config.get("diffusion") if isinstance(config.get("diffusion"), dict) else {}
+    given = {"num_steps": num_steps, "beta_start": beta_start, "beta_end": beta_end}
+    out = {}
+    for key, default in DEFAULT_SCHEDULE.items():
+        value, saved = given[key], recorded.get(key)
+        if value is not None and saved is not None and float(value) != float(saved):
+            raise ConfigError(
+                f"the backbone was trained with diffusion {key}={saved}, not {value}; leave it unset", path=folder
+            )
+        out[key] = type(default)(value if value is not None else saved if saved is not None else default)
+    return out
+
+
+def feature_statistics(stores: Any, modality: str, split: str = "train") -> tuple[np.ndarray, np.ndarray]:
+    """Per-channel mean and std (float32) of ``modality``'s features over ``split`` of the given stores."""
+    count, mean, m2 = 0, None, None
+    for store in stores:
+        array = store.feature_array(modality)
+        for seq in store.split(split):
+            span = seq.features.get(modality)
+            if span is None or span.num_frames == 0:
+                continue
+            chunk = np.asarray(array[span.offset : span.offset + span.num_frames], dtype=np.float64)
+            n_b, mean_b = chunk.shape[0], chunk.mean(axis=0)
+            m2_b = ((chunk - mean_b) ** 2).sum(axis=0)
+            if mean is None:
+                count, mean, m2 = n_b, mean_b, m2_b
+                continue
+            # Chan et al.'s parallel update: exact and stable for any number of sequences
+            delta, total = mean_b - mean, count + n_b
+            mean = mean + delta * (n_b / total)
+            m2 = m2 + m2_b + delta**2 * (count * n_b / total)
+            count = total
+    if mean is None or m2 is None:
+        raise ConfigError(f"no {modality!r} features in the {split} split to compute feature statistics from")
+    std = np.sqrt(m2 / count)
+    return mean.astype(np.float32), np.maximum(std, 1e-6).astype(np.float32)

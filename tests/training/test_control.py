@@ -1,0 +1,263 @@
+"""Stage 2 via the LightningModule: frozen base stays bit-identical, local unfreeze, export, checkpoints, recipes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from motioncraft.checkpoints import load_branch, load_model, save_model, state_fingerprint
+from motioncraft.data.datamodule import MotionDataModule
+from motioncraft.data.store import DatasetWriter, MotionStore
+from motioncraft.errors import ConfigError, PluginError
+from motioncraft.models import BackboneConfig
+from motioncraft.models.text_to_motion import TextToMotionModel
+from motioncraft.motion.layout import FRAME_DIM, SLICES
+from motioncraft.plugins.registry import Registry
+from motioncraft.training import ControlTraining, ExportBranch, feature_statistics
+
+BACKBONE = {"num_layers": 2, "part_dim": 16, "ff_dim": 32, "num_heads": 2, "moe_placement": "none", "max_frames": 64}
+TEXT = {"backend": {"name": "minilm"}, "width": 32, "num_layers": 1, "num_heads": 2, "dropout": 0.0, "ff_dim": 64}
+ENCODER = {"hidden_dim": 16, "num_layers": 1, "groups": 4, "dropout": 0.0}
+SPECS = Registry.discover().specs()
+
+
+def randomize(module: nn.Module, seed: int = 0, std: float = 0.2) -> nn.Module:
+    gen = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in module.parameters():
+            if not p.any():
+                p.copy_(torch.randn(p.shape, generator=gen) * std)
+    return module
+
+
+@pytest.fixture(scope="module")
+def bundle(tmp_path_factory) -> Path:
+    """A stage-1 model bundle with dropout (so eval mode matters) and non-trivial statistics."""
+    torch.manual_seed(0)
+    model = TextToMotionModel(BackboneConfig.named("tiny", **BACKBONE, dropout=0.2), TEXT)
+    randomize(model)
+    model.set_statistics(torch.linspace(-0.1, 0.1, FRAME_DIM), torch.linspace(0.5, 1.5, FRAME_DIM))
+    return save_model(model, tmp_path_factory.mktemp("stage1") / "model")
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    """Speech + music dataset: 6 train, 1 val, 1 test sequences of 64-80 frames."""
+    out = tmp_path_factory.mktemp("data") / "s2g"
+    rng = np.random.default_rng(0)
+    present = np.ones(FRAME_DIM, dtype=bool)
+    present[SLICES["face_shape"]] = False
+    with DatasetWriter(out, name="tiny-s2g", licence="CC0-1.0", modalities={"speech": 30.0, "music": 30.0}) as w:
+        for i in range(8):
+            frames = int(rng.integers(64, 80))
+            motion = (0.3 * rng.standard_normal((frames, FRAME_DIM))).astype(np.float32)
+            motion[:, ~present] = 0
+            speech = np.stack([rng.random(frames) * 0.2 + 0.1, (rng.random(frames) > 0.8)], 1).astype(np.float32)
+            music = (rng.standard_normal((frames, 35)) * 3 + 1).astype(np.float32)
+            split = "train" if i < 6 else ("val" if i == 6 else "test")
+            w.add(
+                f"s{i}",
+                motion,
+                present,
+                split,
+                [f"A person is giving a speech, and the content is {i}"],
+                features={"speech": speech, "music": music},
+            )
+    return out
+
+
+def module(bundle, **kwargs) -> ControlTraining:
+    kwargs = {"cond_dim": 8, "encoder": ENCODER, "lr": 1e-2, "min_lr": 1e-3, "cond_dropout": 0.2, **kwargs}
+    return ControlTraining(str(bundle), kwargs.pop("modality", "speech"), **kwargs)
+
+
+def fit(mod: ControlTraining, dataset: Path, root: Path, steps: int = 3) -> L.Trainer:
+    trainer = L.Trainer(
+        max_steps=steps,
+        accelerator="cpu",
+        devices=1,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        limit_val_batches=0,
+        num_sanity_val_steps=0,
+        callbacks=[ExportBranch()],
+        default_root_dir=str(root),
+    )
+    data = MotionDataModule(str(dataset), task="s2g", window=32, stride=32, batch_size=4)
+    trainer.fit(mod, datamodule=data)
+    return trainer
+
+
+def test_frozen_base_is_bit_identical_after_training_and_the_branch_is_exported(bundle, dataset, tmp_path):
+    mod = module(bundle)
+    assert not any(p.requires_grad for p in mod.model.base.parameters())
+    mod.train()
+    assert not any(m.training for m in mod.model.base.modules()) and mod.branch.training
+    branch_init = {k: v.clone() for k, v in mod.branch.state_dict().items()}
+    trainer = fit(mod, dataset, tmp_path)
+
+    original = load_model(bundle).state_dict()
+    after = mod.model.base.state_dict()
+    assert original.keys() == after.keys()
+    assert all(torch.equal(original[k], after[k]) for k in original), "the frozen base changed"
+    optimised = {id(p) for g in trainer.optimizers[0].param_groups for p in g["params"]}
+    assert optimised == {id(p) for p in mod.branch.parameters()}
+    assert mod.branch.cond_proj.weight.any(), "the branch did not train"
+    assert any(not torch.equal(v, branch_init[k]) for k, v in mod.branch.state_dict().items())
+
+    store = MotionStore.open(dataset)
+    mean, std = feature_statistics([store], "speech")
+    train = np.concatenate([store.features(s, "speech") for s in store.split("train")])
+    np.testing.assert_allclose(mean, train.mean(0), rtol=1e-5)
+    np.testing.assert_allclose(std, train.std(0), rtol=1e-4)
+    torch.testing.assert_close(mod.branch.encoder.feature_mean, torch.as_tensor(mean))
+
+    config = json.loads((tmp_path / "branch" / "branch.json").read_text())
+    assert config["plugin"]["distribution"] == "motioncraft-speech" and config["plugin"]["version"]
+    assert config["backbone_id"] == json.loads((bundle / "config.json").read_text())["backbone_id"]
+    assert config["config"]["run"]["global_step"] == 3 and not config["config"]["backbone"]["tuned"]
+    assert not (tmp_path / "model").exists()
+    loaded = load_branch(tmp_path / "branch", load_model(bundle))
+    assert all(torch.equal(v, mod.branch.state_dict()[k]) for k, v in loaded.state_dict().items())
+
+
+def test_local_unfreeze_trains_only_part_encoders_and_decoders(bundle, dataset, tmp_path):
+    mod = module(bundle, unfreeze="local").train()
+    backbone = mod.model.base.backbone
+    assert backbone.encoder.training and backbone.decoder.training and not backbone.blocks[0].training
+    assert not mod.model.base.text_encoder.training
+    fit(mod, dataset, tmp_path)
+    original = load_model(bundle).state_dict()
+    after = mod.model.base.state_dict()
+    changed = {k for k in original if not torch.equal(original[k], after[k])}
+    assert changed, "local unfreeze trained nothing in the base"
+    assert all(k.startswith(("backbone.encoder.", "backbone.decoder.")) for k in changed), sorted(changed)[:5]
+    # the branch belongs to the tuned backbone, which is exported beside it
+    tuned = load_model(tmp_path / "model")
+    assert load_branch(tmp_path / "branch", tuned).num_blocks == 2
+    with pytest.raises(ConfigError, match="trained on backbone"):
+        load_branch(tmp_path / "branch", load_model(bundle))
+
+
+def test_full_unfreeze_trains_what_stage_one_trained(bundle):
+    mod = module(bundle, unfreeze="full")
+    trainable = {n for n, p in mod.model.base.named_parameters() if p.requires_grad}
+    stage1 = {n for n, p in load_model(bundle).named_parameters() if p.requires_grad}
+    assert trainable == stage1 and any(n.startswith("text_encoder.") for n in trainable)
+    mod.train()
+    assert mod.model.base.backbone.training
+
+
+def test_checkpoints_leave_out_the_frozen_base_and_restore_it(bundle):
+    mod = module(bundle)
+    with torch.no_grad():
+        mod.branch.cond_proj.weight.fill_(0.5)
+    checkpoint = {"state_dict": mod.state_dict(), "hyper_parameters": dict(mod.hparams)}
+    mod.on_save_checkpoint(checkpoint)
+    assert checkpoint["state_dict"] and not any(k.startswith("model.base.") for k in checkpoint["state_dict"])
+    fresh = module(bundle)
+    fresh.on_load_checkpoint(checkpoint)
+    fresh.load_state_dict(checkpoint["state_dict"], strict=True)
+    assert torch.equal(fresh.branch.cond_proj.weight, mod.branch.cond_proj.weight)
+    checkpoint["motioncraft_backbone_id"] = "0" * 16
+    checkpoint["state_dict"] = {k: v for k, v in checkpoint["state_dict"].items() if not k.startswith("model.base.")}
+    with pytest.raises(ConfigError, match="trained on backbone 0000000000000000"):
+        module(bundle).on_load_checkpoint(checkpoint)
+    other = dict(checkpoint, hyper_parameters={**checkpoint["hyper_parameters"], "cond_dim": 16})
+    with pytest.raises(ConfigError, match="cond_dim=16"):
+        module(bundle).on_load_checkpoint(other)
+
+
+def test_batches_are_mapped_into_the_base_models_space(bundle, dataset):
+    mod = module(bundle)
+    data = MotionDataModule(str(dataset), task="s2g", window=32, stride=32, batch_size=2)
+    data.setup("fit")
+    mod._trainer = type("T", (), {"datamodule": data})()  # setup() only reads trainer.datamodule
+    mod.setup("fit")
+    batch = next(iter(data.train_dataloader()))
+    x = mod.to_model_space(batch["motion"], batch["present"])
+    raw = data.normalizer.denormalize(batch["motion"], batch["present"])
+    expected = torch.where(batch["present"][:, None], mod.model.base.normalize(raw), torch.zeros(()))
+    torch.testing.assert_close(x, expected)
+    assert not torch.allclose(x, batch["motion"])
+
+
+def test_text_dropout_follows_the_guidance_training_mode(bundle):
+    for mode in ("independent", "joint", "never"):
+        mod = module(bundle, cond_dropout=0.5, text_guidance_training=mode).train()
+        keep_c, keep_t = mod._keep_masks(400, torch.device("cpu"), torch.Generator().manual_seed(0))
+        assert 0.35 < keep_c.float().mean() < 0.65
+        if mode == "never":
+            assert not keep_t.any()
+        elif mode == "joint":
+            assert torch.equal(keep_t, keep_c)
+        else:
+            assert 0.35 < keep_t.float().mean() < 0.65 and not torch.equal(keep_t, keep_c)
+
+
+def test_bad_settings_are_reported(bundle, dataset, tmp_path):
+    with pytest.raises(PluginError, match="smell"):
+        module(bundle, modality="smell")
+    with pytest.raises(ConfigError, match="unfreeze"):
+        module(bundle, unfreeze="some")
+    with pytest.raises(ConfigError, match="cond_dropout"):
+        module(bundle, cond_dropout=1.0)
+    data = MotionDataModule(str(dataset), task="m2d", window=72, stride=72, batch_size=2)
+    trainer = L.Trainer(
+        max_steps=1,
+        accelerator="cpu",
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        default_root_dir=str(tmp_path),
+    )
+    with pytest.raises(ConfigError, match="max_frames=64"):
+        trainer.fit(module(bundle, modality="music"), datamodule=data)
+
+
+@pytest.mark.parametrize(("name", "window", "stride"), [("speech", 64, 64), ("music", 120, 30)])
+def test_dataset_adapters_resolve_with_the_modality_windows(dataset, name, window, stride):
+    adapter = SPECS[name].load_dataset_adapter()
+    store = MotionStore.open(dataset)
+    windows = adapter(store, "train")
+    assert (windows.window, windows.stride, windows.modalities) == (window, stride, (name,))
+    small = adapter(store, "train", window=32, stride=16)
+    item = small[0]
+    assert item["motion"].shape == (32, FRAME_DIM) and item["cond"][name].shape == (32, SPECS[name].feature_dim)
+
+
+def test_plugin_recipes_are_listed_and_instantiate(bundle, dataset, tmp_path, monkeypatch):
+    from motioncraft.recipes import list_recipes, load_recipe
+    from motioncraft.training.lightning_cli import validate_recipe
+
+    names = {r.name: r for r in list_recipes()}
+    for name, modality in (("s2g", "speech"), ("s2g-synth", "speech"), ("m2d", "music"), ("m2d-synth", "music")):
+        assert names[name].source == f"motioncraft-{modality}" and names[name].description
+        recipe = load_recipe(name)
+        assert recipe["modalities"] == [modality] and recipe["model"]["init_args"]["modality"] == modality
+        assert recipe["trainer"]["callbacks"][-1]["class_path"] == "motioncraft.training.ExportBranch"
+    monkeypatch.chdir(tmp_path)  # the recipe's run folders are relative
+    cli = validate_recipe("s2g-synth", [f"model.init_args.backbone={bundle}", f"data.init_args.data_dir={dataset}"])
+    assert isinstance(cli.model, ControlTraining) and cli.model.hparams.modality == "speech"
+    assert state_fingerprint(cli.model.model.base.backbone) == cli.model.source_backbone_id
+
+
+def test_noise_schedule_comes_from_the_stage1_bundle(bundle, tmp_path):
+    other = save_model(
+        load_model(bundle),
+        tmp_path / "model",
+        extra={"diffusion": {"num_steps": 100, "beta_start": 1e-4, "beta_end": 0.02}},
+    )
+    assert module(other).diffusion.num_steps == 100
+    assert module(bundle).diffusion.num_steps == 1000
+    with pytest.raises(ConfigError, match="diffusion num_steps=100, not 1000"):
+        module(other, diffusion_steps=1000)
