@@ -12,10 +12,17 @@ __version__ = "0.1.0"
 
 _LAZY = {
     "MotionCraftError": "motioncraft.errors",
+    "Motion": "motioncraft.motion.motion",
+    "MotionCraft": "motioncraft.generation.pipeline",
+    "load": "motioncraft.generation.pipeline",
+    "load_motion": "motioncraft.motion.smplx_io",
 }
 
 if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.errors import MotionCraftError  # noqa: F401
+    from motioncraft.generation.pipeline import MotionCraft, load  # noqa: F401
+    from motioncraft.motion.motion import Motion  # noqa: F401
+    from motioncraft.motion.smplx_io import load_motion  # noqa: F401
 
 
 def __getattr__(name: str) -> Any:

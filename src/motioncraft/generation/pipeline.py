@@ -21,7 +21,7 @@ import torch
 from torch import Tensor
 
 from motioncraft.diffusion import ClassifierFreeGuidance, DDIMSampler, DDPMSampler, GaussianDiffusion
-from motioncraft.diffusion.guidance import Weight, motioncraft_guidance_schedule, tile_rows
+from motioncraft.diffusion.guidance import Weight, motioncraft_guidance_schedule
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.conditions import AudioInput, Condition, load_condition
 from motioncraft.generation.timeline import Segment, build_timeline
@@ -41,7 +41,8 @@ class MotionCraft:
     """A stage-1 model plus control branches, ready to generate on its device."""
 
     def __init__(self, model: Any, branches: Mapping[str, Any] | None = None, *, diffusion: GaussianDiffusion | None = None,
-                 sources: dict[str, Any] | None = None):
+                 sources: dict[str, Any] | None = None, windows: Mapping[str, int] | None = None,
+                 guidance: Mapping[str, float] | None = None):
         from motioncraft.models.controlled import ControlledModel
 
         self.model = model.eval()
@@ -49,29 +50,39 @@ class MotionCraft:
         self.controlled = ControlledModel(self.model, self.branches).eval()
         self.diffusion = diffusion or GaussianDiffusion()
         self.sources = dict(sources or {})
+        #: per-branch training window (frames) and default guidance weight
+        self.branch_windows = dict(windows or {})
+        self.branch_guidance = dict(guidance or {})
 
     # -- construction ------------------------------------------------------------------
     @classmethod
     def load(cls, model: str | Path, branches: Sequence[str | Path] = (), *, device: str | torch.device | None = None) -> MotionCraft:
         """A bundle folder from ``motioncraft fit`` (``.../model``) and branch folders (``.../branch``)."""
         from motioncraft.checkpoints import load_model, read_bundle_config
-        from motioncraft.checkpoints.branch import load_branch
+        from motioncraft.checkpoints.branch import load_branch, read_branch_config
+        from motioncraft.plugins.registry import Registry
 
         device = torch.device(device) if device is not None else _default_device()
         folder, config = read_bundle_config(model)
         base = load_model(folder, device="cpu")
+        registry = Registry.discover()
         loaded: dict[str, Any] = {}
-        branch_sources = {}
+        branch_sources, windows, guidance = {}, {}, {}
         for path in branches:
-            branch = load_branch(path, base)
+            branch = load_branch(path, base, registry=registry)
             name = branch.modality
             if name in loaded:
                 raise ConfigError(f"two branches for modality {name!r} were given", path=path)
+            branch_folder, branch_config = read_branch_config(path)
             loaded[name] = branch
-            branch_sources[name] = str(path)
+            window = branch_config.get("config", {}).get("run", {}).get("window")
+            if window:
+                windows[name] = int(window)
+            guidance[name] = float(registry.get(name).branch.guidance)
+            branch_sources[name] = {"path": str(branch_folder), "plugin": branch_config.get("plugin")}
         diffusion = GaussianDiffusion(**config.get("diffusion", {}))
         sources = {"model": str(folder), "backbone_id": config.get("backbone_id"), "branches": branch_sources}
-        pipeline = cls(base, loaded, diffusion=diffusion, sources=sources)
+        pipeline = cls(base, loaded, diffusion=diffusion, sources=sources, windows=windows, guidance=guidance)
         return pipeline.to(device)
 
     def to(self, device: str | torch.device) -> MotionCraft:
@@ -180,8 +191,7 @@ class MotionCraft:
 
     def _window_size(self, window: int | None, conditions: dict[str, Condition]) -> int:
         if window is None:
-            trained = [getattr(self.branches[m], "train_window", None) for m in conditions]
-            trained = [w for w in trained if w]
+            trained = [self.branch_windows[m] for m in conditions if m in self.branch_windows]
             window = min(trained) if trained else self.max_frames
         if not 2 <= window <= self.max_frames:
             raise ConfigError(f"window must be between 2 and the model's max_frames ({self.max_frames}), got {window}")
@@ -201,7 +211,7 @@ class MotionCraft:
             elif name == "text":
                 weights[name] = motioncraft_guidance_schedule()
             else:
-                weights[name] = float(getattr(self.branches[name], "default_guidance", 2.5))
+                weights[name] = float(self.branch_guidance.get(name, 2.5))
         return weights
 
     def _sampler(self, sampler: str, steps: int):
@@ -269,22 +279,7 @@ class MotionCraft:
                   guidance, scales):
         has_text = any(c is not None for c in captions)
         text = self.model.encode_text(captions) if has_text else None
-        scales = {m: float((scales or {}).get(m, getattr(self.branches[m], "default_scale", 1.0))) for m in conds}
-        batch = frame_mask.shape[0]
-
-        def conditioned(x_t: Tensor, t: Tensor, active: Mapping[str, Tensor]) -> Tensor:
-            rows = x_t.shape[0]
-            txt = None
-            if text is not None:
-                txt = text.repeat(rows // batch)
-                if "text" in active:
-                    txt = txt.where(active["text"])
-            tiled = {}
-            for m, (feats, mask) in conds.items():
-                on = active[m] if m in active else torch.ones(rows, dtype=torch.bool, device=x_t.device)
-                tiled[m] = (tile_rows(feats, rows), tile_rows(mask, rows), on)
-            return self.controlled(x_t, t, txt, tile_rows(frame_mask, rows), conds=tiled, scales=scales)
-
+        conditioned = self.controlled.guided(text, conds, frame_mask, scales)
         names = (["text"] if has_text else []) + list(conds)
         if not names:
             return lambda x_t, t: conditioned(x_t, t, {})

@@ -30,12 +30,8 @@ def build_timeline(texts: list[str | None], starts: list[float] | None, seconds:
     """Segments covering ``[0, seconds)``; prompt ``i`` runs from ``starts[i]`` to the next start."""
     if not texts:
         texts = [None]
-    if starts is None:
-        if len(texts) > 1:
-            # no times given: split the duration evenly
-            starts = [seconds * i / len(texts) for i in range(len(texts))]
-        else:
-            starts = [0.0]
+    if starts is None:  # no times given: split the duration evenly
+        starts = [seconds * i / len(texts) for i in range(len(texts))]
     if len(starts) != len(texts):
         raise ConfigError(f"--at gives {len(starts)} start time(s) for {len(texts)} prompt(s)")
     if any(not math.isfinite(s) for s in starts) or starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:], strict=False)):

@@ -367,6 +367,9 @@ class ExportBranch(L.Callback):
         datamodule = getattr(trainer, "datamodule", None)
         if datamodule is not None and getattr(datamodule, "data_dirs", None):
             extra["run"]["data"] = [str(d) for d in datamodule.data_dirs]
+        if datamodule is not None and getattr(datamodule, "window", None):
+            # the window length the branch saw in training; generation uses it for long-sequence outpainting
+            extra["run"]["window"] = int(datamodule.window)
         pl_module.export(branch_dir, model_dir, extra=extra)
 
 
