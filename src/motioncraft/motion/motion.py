@@ -12,6 +12,7 @@ import operator
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -213,6 +214,18 @@ class Motion:
         from motioncraft.motion.smplx_io import load_motion
 
         return load_motion(path, convention=convention)
+
+    def export(self, path: str | Path, fmt: str | None = None, *, overwrite: bool = False, **options: Any) -> Path:
+        """Write as ``fmt`` (``mc``, ``amass``, ``beat2`` npz or ``bvh``; None: from the suffix)."""
+        from motioncraft.export import export_motion
+
+        return export_motion(self, path, fmt, overwrite=overwrite, **options)
+
+    def render(self, path: str | Path, **options: Any) -> Path:
+        """An MP4/GIF preview (see :func:`motioncraft.render.render_motion` for the options, e.g. ``audio=``)."""
+        from motioncraft.render import render_motion
+
+        return render_motion(self, path, **options)
 
     def __repr__(self) -> str:
         return (

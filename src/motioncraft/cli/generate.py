@@ -1,0 +1,253 @@
+"""``motioncraft generate``: motion from text, a prompt timeline, speech and/or music, written to a folder.
+
+Everything is written into a temporary sibling of ``--out`` and moved into place only when every
+requested file exists, so a failure never leaves a half-written output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from motioncraft.cli.errors import PROG
+from motioncraft.errors import ConfigError, OutputExistsError
+
+#: output formats and the file each writes
+FORMATS = {"npz": "SMPL-X npz (--npz-convention)", "bvh": "BVH with fingers", "mp4": "skeleton video (+audio)", "gif": "animated GIF"}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=f"{PROG} generate",
+        description="Generate whole-body SMPL-X motion from text, speech and/or music with a trained model.",
+        epilog='example: motioncraft generate --model runs/t2m-tiny-synth/model --branch runs/s2g-synth/branch '
+        '--speech talk.wav --text "a person is giving a speech" --format npz,bvh,mp4 --out outputs/talk',
+    )
+    p.add_argument("--model", required=True, help="model folder written by 'motioncraft fit' (…/model)")
+    p.add_argument("--branch", action="append", default=[], help="control-branch folder (…/branch); repeatable")
+    p.add_argument("--text", action="append", default=None, help="caption; repeat with --at for a prompt timeline")
+    p.add_argument("--at", default=None, help="start seconds of each --text, comma-separated (e.g. 0,4)")
+    p.add_argument("--timeline", default=None, help="timeline file: lines 'SECONDS caption' or a YAML/JSON list")
+    p.add_argument("--prompts", default=None, help="file with one prompt per line: generate them all in one batch")
+    p.add_argument("--speech", default=None, help="speech audio file (wav, flac, ogg, mp3)")
+    p.add_argument("--music", default=None, help="music audio file (wav, flac, ogg, mp3)")
+    p.add_argument("--seconds", type=float, default=None, help="motion length (default: the audio's, or 6 s for text)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, default=50, help="sampling steps (default 50)")
+    p.add_argument("--sampler", default="ddim", choices=["ddim", "ddpm"])
+    p.add_argument("--guidance", default=None, help="per-condition weights, e.g. text=2.5,speech=2")
+    p.add_argument("--scale", default=None, help="per-branch residual scales, e.g. speech=1.0,music=0.5")
+    p.add_argument("--format", default="npz", help=f"comma-separated: {', '.join(FORMATS)} (default npz)")
+    p.add_argument("--npz-convention", default="amass", choices=["amass", "beat2", "mc"], help="npz layout (default amass)")
+    p.add_argument("--style", default="skeleton", choices=["skeleton", "mannequin"], help="video style")
+    p.add_argument("--out", required=True, help="output folder (refused if it exists, unless --overwrite)")
+    p.add_argument("--name", default="motion", help="file name stem (default 'motion')")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
+    p.add_argument("--device", default=None, help="cpu, cuda, cuda:1, … (default: cuda if available)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def parse_pairs(value: str | None, what: str) -> dict[str, float]:
+    """``"text=2.5,speech=2"`` → ``{"text": 2.5, "speech": 2.0}``."""
+    if not value:
+        return {}
+    out = {}
+    for item in value.split(","):
+        key, sep, number = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[key.strip()] = float(number)
+        except ValueError:
+            raise ConfigError(f"{what} must look like name=number,name=number; got {value!r}") from None
+    return out
+
+
+def parse_formats(value: str) -> list[str]:
+    formats = [f.strip().lower() for f in value.split(",") if f.strip()]
+    unknown = [f for f in formats if f not in FORMATS]
+    if unknown or not formats:
+        raise ConfigError(f"unknown --format {', '.join(unknown) or value!r}; choose from {', '.join(FORMATS)}")
+    return list(dict.fromkeys(formats))
+
+
+def main(argv: list[str]) -> int:
+    args = build_parser().parse_args(argv)
+    formats = parse_formats(args.format)
+    guidance = parse_pairs(args.guidance, "--guidance")
+    scales = parse_pairs(args.scale, "--scale")
+    out = Path(args.out)
+    if out.exists() and not args.overwrite:
+        raise OutputExistsError("output folder already exists (pass --overwrite to replace it)", path=out)
+    if args.prompts and (args.text or args.timeline or args.speech or args.music):
+        raise ConfigError("--prompts generates text-only motions; it cannot be combined with --text, --timeline or audio")
+    texts, at = _timeline(args)
+    for audio in (args.speech, args.music):
+        if audio is not None and not Path(audio).exists():
+            from motioncraft.errors import InputFileError
+
+            raise InputFileError("audio file not found", path=audio)
+
+    import motioncraft
+
+    pipe = motioncraft.load(args.model, branches=args.branch, device=args.device)
+    with _progress(not args.no_progress) as progress:
+        if args.prompts:
+            prompts = _read_prompts(args.prompts)
+            motions = pipe.generate_batch(prompts, seconds=args.seconds or 6.0, seed=args.seed, steps=args.steps,
+                                          sampler=args.sampler, guidance=guidance or None, progress=progress)
+            named = [(f"{i:03d}_{_slug(p)}", m) for i, (p, m) in enumerate(zip(prompts, motions, strict=True))]
+        else:
+            motion = pipe.generate(texts, speech=args.speech, music=args.music, seconds=args.seconds, at=at,
+                                   seed=args.seed, steps=args.steps, sampler=args.sampler, guidance=guidance or None,
+                                   scales=scales or None, progress=progress)
+            named = [(args.name, motion)]
+
+    audio = args.speech or args.music
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=_parent(out)))
+    try:
+        for stem, motion in named:
+            written = _write(motion, staging, stem, formats, args, audio)
+            _sidecar(staging / f"{stem}.json", motion, args, argv, written)
+        _move_into_place(staging, out, overwrite=args.overwrite)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    print(f"wrote {len(named)} motion(s) to {out}")
+    return 0
+
+
+def _timeline(args: argparse.Namespace) -> tuple[list[str] | None, list[float] | None]:
+    from motioncraft.generation.timeline import parse_at, read_timeline
+
+    if args.timeline:
+        if args.text or args.at:
+            raise ConfigError("give either --timeline or --text/--at, not both")
+        return read_timeline(args.timeline)
+    at = parse_at(args.at) if args.at else None
+    if at is not None and not args.text:
+        raise ConfigError("--at needs one --text per start time")
+    return args.text, at
+
+
+def _read_prompts(path: str) -> list[str]:
+    from motioncraft.errors import InputFileError
+
+    try:
+        lines = Path(path).read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        raise InputFileError("prompts file not found", path=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"cannot read prompts file ({exc})", path=path) from None
+    prompts = [line.strip() for line in lines if line.strip() and not line.lstrip().startswith("#")]
+    if not prompts:
+        raise InputFileError("prompts file has no prompts", path=path)
+    return prompts
+
+
+def _write(motion: Any, folder: Path, stem: str, formats: list[str], args: argparse.Namespace, audio: str | None) -> dict[str, str]:
+    from motioncraft.export import export_motion
+    from motioncraft.render import render_motion
+
+    written = {}
+    for fmt in formats:
+        path = folder / f"{stem}.{fmt}"
+        if fmt == "npz":
+            export_motion(motion, path, args.npz_convention)
+        elif fmt == "bvh":
+            export_motion(motion, path, "bvh")
+        else:
+            render_motion(motion, path, fmt=fmt, style=args.style, audio=audio if fmt == "mp4" else None)
+        written[fmt] = path.name
+    return written
+
+
+def _sidecar(path: Path, motion: Any, args: argparse.Namespace, argv: list[str], written: dict[str, str]) -> None:
+    import torch
+
+    from motioncraft import __version__
+    from motioncraft.io.atomic import atomic_write_text
+    from motioncraft.plugins.registry import Registry
+
+    provenance = json.loads(str(motion.meta.get("generation", "{}")))
+    record = {
+        "motioncraft": __version__,
+        "command": ["motioncraft", "generate", *argv],
+        "frames": motion.num_frames,
+        "fps": motion.fps,
+        "seconds": motion.seconds,
+        "seed": args.seed,
+        "steps": args.steps,
+        "sampler": args.sampler,
+        "guidance": parse_pairs(args.guidance, "--guidance"),
+        "scales": parse_pairs(args.scale, "--scale"),
+        "files": written,
+        "inputs": provenance.get("conditions", {}),
+        "timeline": provenance.get("timeline", []),
+        "checkpoints": {"model": provenance.get("model"), "backbone_id": provenance.get("backbone_id"),
+                        "branches": provenance.get("branches", {})},
+        "versions": {
+            "python": platform.python_version(),
+            "torch": torch.__version__,
+            "plugins": {r.name: f"{r.distribution} {r.version}" for r in Registry.discover().records if r.ok},
+        },
+    }
+    atomic_write_text(path, json.dumps(record, indent=2, sort_keys=True) + "\n")
+
+
+def _move_into_place(staging: Path, out: Path, *, overwrite: bool) -> None:
+    if out.exists():
+        if not overwrite:
+            raise OutputExistsError("output folder appeared while generating; nothing was replaced", path=out)
+        trash = out.with_name(f".{out.name}.old-{os.getpid()}")
+        os.replace(out, trash)
+        os.replace(staging, out)
+        shutil.rmtree(trash, ignore_errors=True)
+    else:
+        os.replace(staging, out)
+
+
+def _parent(out: Path) -> Path:
+    parent = out.parent if str(out.parent) else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)
+    return parent
+
+
+def _slug(text: str, limit: int = 40) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")[:limit] or "prompt"
+
+
+class _progress:
+    """A rich progress bar over sampling steps (a no-op when disabled)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self._bar = None
+        self._task = None
+
+    def __enter__(self):
+        if not self.enabled:
+            return None
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self._bar = Progress(TextColumn("generating"), BarColumn(), TextColumn("{task.completed}/{task.total} steps"),
+                             TimeRemainingColumn(), transient=True)
+        self._bar.__enter__()
+        self._task = self._bar.add_task("generate", total=None)
+
+        def update(done: int, total: int) -> None:
+            self._bar.update(self._task, completed=done, total=total)
+
+        return update
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)

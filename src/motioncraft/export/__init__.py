@@ -1,0 +1,108 @@
+"""Export motions to the files other tools read: SMPL-X npz (AMASS, BEAT2, lossless ``mc``) and BVH.
+
+    export_motion(motion, "walk.bvh")                 # format from the suffix: .bvh -> bvh, .npz -> mc
+    export_motion(motion, "walk.npz", "amass", overwrite=True)
+
+The npz conventions are those of :meth:`motioncraft.motion.Motion.save`; BVH is documented in
+:mod:`motioncraft.export.bvh`. Every file is written through an atomic rename.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from motioncraft.errors import ConfigError, MotionCraftError
+from motioncraft.export.bvh import BVH_UNITS, ROTATION_ORDERS, BvhMotion, BvhSkeleton, read_bvh, write_bvh
+from motioncraft.io.atomic import ensure_writable
+from motioncraft.motion.motion import Motion
+
+__all__ = [
+    "BVH_UNITS",
+    "EXPORT_FORMATS",
+    "ROTATION_ORDERS",
+    "BvhMotion",
+    "BvhSkeleton",
+    "ExportFormat",
+    "check_output_path",
+    "export_format_for",
+    "export_motion",
+    "read_bvh",
+    "write_bvh",
+]
+
+
+@dataclass(frozen=True)
+class ExportFormat:
+    """One export target: file suffix, writer ``(motion, path, overwrite=, **options) -> Path`` and a summary."""
+
+    suffix: str
+    write: Callable[..., Path]
+    summary: str
+
+
+def _save_npz(convention: str, motion: Motion, path: Path, *, overwrite: bool = False) -> Path:
+    return motion.save(path, convention, overwrite=overwrite)
+
+
+#: Format name -> how to write it. ``bvh`` accepts ``unit``, ``rotation_order`` and ``ground`` options.
+EXPORT_FORMATS: Mapping[str, ExportFormat] = MappingProxyType(
+    {
+        "mc": ExportFormat(".npz", partial(_save_npz, "mc"), "MotionCraft npz, lossless (all 322 values, mask, fps)"),
+        "amass": ExportFormat(".npz", partial(_save_npz, "amass"), "AMASS SMPL-X npz (poses 165, trans, betas)"),
+        "beat2": ExportFormat(".npz", partial(_save_npz, "beat2"), "BEAT2 npz (poses 165, trans, expressions 100)"),
+        "bvh": ExportFormat(".bvh", write_bvh, "BVH, 55 SMPL-X joints incl. fingers, metres, Y up"),
+    }
+)
+_SUFFIX_DEFAULTS: Mapping[str, str] = MappingProxyType({".bvh": "bvh", ".npz": "mc"})
+
+
+def export_format_for(path: str | Path, fmt: str | None = None) -> str:
+    """Validate ``fmt``, or infer it from ``path``'s suffix (``.bvh`` -> bvh, ``.npz`` -> mc) when None."""
+    if fmt is None:
+        suffix = Path(path).suffix.lower()
+        if suffix not in _SUFFIX_DEFAULTS:
+            raise ConfigError(
+                f"cannot tell the export format from the suffix {suffix or '(none)'!r} of {Path(path).name!r}; "
+                f"pass a format: {', '.join(EXPORT_FORMATS)}"
+            )
+        return _SUFFIX_DEFAULTS[suffix]
+    if fmt not in EXPORT_FORMATS:
+        raise ConfigError(f"unknown export format {fmt!r}; expected one of {', '.join(EXPORT_FORMATS)}")
+    return fmt
+
+
+def check_output_path(path: str | Path, *, overwrite: bool = False) -> Path:
+    """Refuse, before any work is done, an output that exists (without ``overwrite``) or cannot be written.
+
+    Checks the nearest existing ancestor folder: it must be a writable directory (missing folders
+    below it are created when the file is written).
+    """
+    path = ensure_writable(path, overwrite=overwrite)
+    if path.is_dir():
+        raise MotionCraftError("is a directory; give a file name for the output", path=path)
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise MotionCraftError(f"cannot create the output: {parent} is not a directory", path=path)
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise MotionCraftError(f"cannot write the output: no write permission in {parent}", path=path)
+    return path
+
+
+def export_motion(
+    motion: Motion, path: str | Path, fmt: str | None = None, *, overwrite: bool = False, **options: Any
+) -> Path:
+    """Write ``motion`` to ``path`` in ``fmt`` (see :data:`EXPORT_FORMATS`; None: from the suffix)."""
+    fmt = export_format_for(path, fmt)
+    target = EXPORT_FORMATS[fmt]
+    if options and fmt != "bvh":
+        raise ConfigError(f"options {', '.join(sorted(options))} apply to bvh export only, not {fmt!r}")
+    path = check_output_path(path, overwrite=overwrite)
+    return target.write(motion, path, overwrite=overwrite, **options)
