@@ -31,3 +31,58 @@ def _torch_threads():
         return
     torch.set_num_threads(min(2, os.cpu_count() or 1))
     yield
+
+
+# -- tiny trained-model stand-ins shared by the generation and CLI tests --------------------------
+TINY_TEXT = {"backend": {"name": "minilm"}, "width": 32, "num_layers": 1, "num_heads": 2, "dropout": 0.0, "ff_dim": 64}
+
+
+def _randomize(module, seed: int):
+    """Non-zero weights everywhere (zero-init projections included) so every input matters."""
+    import torch
+
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in module.parameters():
+            p.copy_(torch.randn(p.shape, generator=g) * 0.1)
+    return module
+
+
+@pytest.fixture(scope="session")
+def model_dir(tmp_path_factory) -> Path:
+    """A tiny untrained model bundle (2 blocks of 12x16) with the paper's diffusion schedule."""
+    import torch
+
+    from motioncraft.checkpoints import save_model
+    from motioncraft.models.config import BackboneConfig
+    from motioncraft.models.text_to_motion import TextToMotionModel
+
+    torch.manual_seed(0)
+    config = BackboneConfig.named("tiny", num_layers=2, part_dim=16, ff_dim=32, num_heads=2, moe_placement="none", max_frames=64)
+    model = TextToMotionModel(config, dict(TINY_TEXT))
+    folder = tmp_path_factory.mktemp("bundle") / "model"
+    save_model(model, folder, extra={"diffusion": {"num_steps": 1000, "beta_start": 1e-4, "beta_end": 0.02}})
+    return folder
+
+
+@pytest.fixture(scope="session")
+def branch_dirs(model_dir, tmp_path_factory) -> dict[str, Path]:
+    """Speech and music branches for ``model_dir`` with random (non-zero) weights."""
+    from motioncraft.checkpoints import load_model, state_fingerprint
+    from motioncraft.checkpoints.branch import save_branch
+    from motioncraft.models.control_branch import ControlBranch
+    from motioncraft.plugins.registry import Registry
+
+    base = load_model(model_dir)
+    registry = Registry.discover()
+    out = {}
+    for i, name in enumerate(("speech", "music")):
+        record = next(r for r in registry.records if r.name == name)
+        branch = _randomize(ControlBranch.for_modality(base.backbone, record.spec, cond_dim=16), seed=10 + i)
+        folder = tmp_path_factory.mktemp(f"branch-{name}") / "branch"
+        save_branch(
+            branch, folder, modality=name, plugin_distribution=record.distribution, plugin_version=record.version,
+            backbone_id=state_fingerprint(base.backbone), config={"run": {"window": 48}},
+        )
+        out[name] = folder
+    return out

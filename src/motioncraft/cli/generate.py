@@ -113,6 +113,7 @@ def main(argv: list[str]) -> int:
 
     audio = args.speech or args.music
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=_parent(out)))
+    staging.chmod(0o755)
     try:
         for stem, motion in named:
             written = _write(motion, staging, stem, formats, args, audio)

@@ -217,6 +217,9 @@ def _bundled_minilm() -> Path:
 def _load(
     tokenizer_cls: Any, model_cls: Any, source: str | Path, *, local_files_only: bool, what: str
 ) -> tuple[Any, nn.Module]:
+    from transformers.utils import logging as hf_logging
+
+    hf_logging.disable_progress_bar()  # a weights progress bar per model load is noise in every command's output
     try:
         tokenizer = tokenizer_cls.from_pretrained(source, local_files_only=local_files_only)
         model = model_cls.from_pretrained(source, local_files_only=local_files_only)

@@ -1,0 +1,144 @@
+"""``motioncraft generate`` end to end on a tiny model: files, sidecar, and every bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from motioncraft.cli.generate import main
+from motioncraft.errors import ConfigError, InputFileError, OutputExistsError
+from motioncraft.motion import Motion
+
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory) -> Path:
+    import torch
+
+    from motioncraft.checkpoints import save_model
+    from motioncraft.models.config import BackboneConfig
+    from motioncraft.models.text_to_motion import TextToMotionModel
+
+    torch.manual_seed(0)
+    config = BackboneConfig.named("tiny", num_layers=1, part_dim=16, ff_dim=32, num_heads=2, moe_placement="none", max_frames=64)
+    text = {"backend": {"name": "minilm"}, "width": 32, "num_layers": 1, "num_heads": 2, "dropout": 0.0, "ff_dim": 64}
+    return save_model(TextToMotionModel(config, text), tmp_path_factory.mktemp("m") / "model")
+
+
+def _speech(path: Path, seconds: float = 1.0, sr: int = 16000, amplitude: float = 0.3) -> Path:
+    t = np.arange(int(seconds * sr)) / sr
+    sf.write(path, (amplitude * np.sin(2 * np.pi * 220 * t) * (0.6 + 0.4 * np.sin(2 * np.pi * 5 * t))).astype(np.float32), sr)
+    return path
+
+
+def _write(path: Path, data: bytes) -> Path:
+    path.write_bytes(data)
+    return path
+
+
+def test_generate_writes_every_format_and_a_reproducible_sidecar(tiny_model, tmp_path):
+    out = tmp_path / "out dir é"  # spaces and non-ASCII in the path
+    args = ["--model", str(tiny_model), "--text", "a person waves", "--seconds", "1", "--steps", "2",
+            "--format", "npz,bvh,mp4,gif", "--out", str(out), "--no-progress"]
+    assert main(args) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["motion.bvh", "motion.gif", "motion.json", "motion.mp4", "motion.npz"]
+    sidecar = json.loads((out / "motion.json").read_text())
+    assert sidecar["seed"] == 0 and sidecar["steps"] == 2 and sidecar["frames"] == 30
+    assert sidecar["checkpoints"]["backbone_id"] and sidecar["versions"]["torch"]
+    motion = Motion.load(out / "motion.npz")
+    assert motion.num_frames == 30
+    again = tmp_path / "again"
+    assert main([*args[:-3], "--out", str(again), "--no-progress"]) == 0
+    assert np.array_equal(np.load(out / "motion.npz")["poses"], np.load(again / "motion.npz")["poses"])
+
+
+def test_timeline_and_batched_prompts(tiny_model, tmp_path):
+    out = tmp_path / "timeline"
+    assert main(["--model", str(tiny_model), "--text", "a person walks forward", "--text", "then sits down", "--at", "0,1",
+                 "--seconds", "2", "--steps", "1", "--out", str(out), "--no-progress"]) == 0
+    assert [s["text"] for s in json.loads((out / "motion.json").read_text())["timeline"]] == [
+        "a person walks forward", "then sits down"]
+    prompts = tmp_path / "prompts.txt"
+    prompts.write_text("a person jumps\n# a comment\na person bows\n")
+    batch = tmp_path / "batch"
+    assert main(["--model", str(tiny_model), "--prompts", str(prompts), "--seconds", "1", "--steps", "1",
+                 "--out", str(batch), "--no-progress"]) == 0
+    assert sorted(p.name for p in batch.glob("*.npz")) == ["000_a-person-jumps.npz", "001_a-person-bows.npz"]
+
+
+@pytest.mark.parametrize(
+    ("make", "error", "match"),
+    [
+        (lambda d: d / "missing.wav", InputFileError, "not found"),
+        (lambda d: _write(d / "empty.wav", b""), InputFileError, "empty.wav"),
+        (lambda d: _write(d / "text.wav", b"hello, not audio"), InputFileError, "text.wav"),
+        (lambda d: _speech(d / "silent.wav", amplitude=0.0), InputFileError, "silent"),
+        (lambda d: _speech(d / "short.wav", seconds=0.05), InputFileError, "short"),
+    ],
+)
+def test_bad_audio_is_one_clear_error_and_nothing_is_written(model_dir, branch_dirs, tmp_path, make, error, match):
+    audio = make(tmp_path)
+    out = tmp_path / "out"
+    with pytest.raises(error, match=match):
+        main(["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(audio), "--steps", "1",
+              "--out", str(out), "--no-progress"])
+    assert not out.exists() and not list(tmp_path.glob(".out.*"))
+
+
+def test_truncated_audio_is_refused(model_dir, branch_dirs, tmp_path):
+    whole = _speech(tmp_path / "whole.wav", seconds=2.0)
+    cut = tmp_path / "cut.wav"
+    cut.write_bytes(whole.read_bytes()[: whole.stat().st_size // 3])
+    with pytest.raises(InputFileError, match="cut.wav"):
+        main(["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(cut), "--steps", "1",
+              "--out", str(tmp_path / "o")])
+
+
+def test_mp4_with_speech_has_an_audio_stream_of_the_right_duration(model_dir, branch_dirs, tmp_path):
+    from motioncraft.render.video import probe_video
+
+    audio = _speech(tmp_path / "talk.wav", seconds=1.5)
+    out = tmp_path / "talk"
+    assert main(["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(audio),
+                 "--steps", "1", "--format", "mp4,npz", "--out", str(out), "--no-progress"]) == 0
+    info = probe_video(out / "motion.mp4")
+    assert info.has_audio and abs(info.seconds - 1.5) < 0.1
+    sidecar = json.loads((out / "motion.json").read_text())
+    assert len(sidecar["inputs"]["speech"]["sha256"]) == 64
+
+
+def test_speech_without_a_speech_branch_names_it(tiny_model, tmp_path):
+    audio = _speech(tmp_path / "talk.wav")
+    with pytest.raises(ConfigError, match="no speech branch"):
+        main(["--model", str(tiny_model), "--speech", str(audio), "--steps", "1", "--out", str(tmp_path / "o")])
+
+
+def test_unknown_format_and_existing_output(tiny_model, tmp_path):
+    with pytest.raises(ConfigError, match="unknown --format"):
+        main(["--model", str(tiny_model), "--text", "x", "--format", "npz,fbx", "--out", str(tmp_path / "o")])
+    existing = tmp_path / "exists"
+    existing.mkdir()
+    (existing / "keep.txt").write_text("mine")
+    with pytest.raises(OutputExistsError, match="--overwrite"):
+        main(["--model", str(tiny_model), "--text", "x", "--out", str(existing)])
+    assert (existing / "keep.txt").read_text() == "mine"
+    assert main(["--model", str(tiny_model), "--text", "x", "--seconds", "1", "--steps", "1", "--out", str(existing),
+                 "--overwrite", "--no-progress"]) == 0
+    assert not (existing / "keep.txt").exists() and (existing / "motion.npz").exists()
+
+
+def test_the_console_command_prints_one_line_and_exits_2(tiny_model, tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "motioncraft.cli.main", "generate", "--model", str(tmp_path / "nope"), "--text", "x",
+         "--out", str(tmp_path / "o")],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert result.returncode == 2
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "nope" in lines[0] and "Traceback" not in result.stderr
