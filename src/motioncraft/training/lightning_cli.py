@@ -98,6 +98,34 @@ def prepare_recipe(name_or_path: str, *, allow_any_class: bool = False) -> tuple
     return str(path), recipe
 
 
+ROOT_REF = "${trainer.default_root_dir}"
+
+
+def resolve_root(recipe: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Replace ``${trainer.default_root_dir}`` in the recipe's strings by the run's root folder.
+
+    Recipes place logs and checkpoints under the root this way, so overriding
+    ``trainer.default_root_dir`` moves everything a run writes, and ``--ckpt_path last`` finds it.
+    """
+    root = (recipe.get("trainer") or {}).get("default_root_dir")
+    for i, token in enumerate(overrides):
+        if token.startswith("--trainer.default_root_dir="):
+            root = token.split("=", 1)[1]
+        elif token == "--trainer.default_root_dir" and i + 1 < len(overrides):
+            root = overrides[i + 1]
+    if root is None:
+        return recipe
+
+    def substitute(node: Any) -> Any:
+        if isinstance(node, dict):
+            return {k: substitute(v) for k, v in node.items()}
+        if isinstance(node, list):
+            return [substitute(v) for v in node]
+        return node.replace(ROOT_REF, str(root)) if isinstance(node, str) else node
+
+    return substitute(recipe)
+
+
 def fit(argv: list[str]) -> int:
     """``motioncraft fit``: train."""
     return run("fit", argv)
@@ -135,6 +163,7 @@ def run(subcommand: str, argv: list[str]) -> int:
 
     path, recipe = prepare_recipe(args.recipe, allow_any_class=args.allow_any_class)
     overrides = translate_overrides(rest)
+    recipe = resolve_root(recipe, overrides)
     if not args.allow_any_class:
         allowed = allowed_packages()
         for token in overrides:
@@ -156,7 +185,8 @@ def validate_recipe(name_or_path: str, overrides: list[str] | None = None) -> An
     Returns the LightningCLI object; raises :class:`ConfigError` naming the offending key.
     """
     path, recipe = prepare_recipe(name_or_path)
-    args = ["--config", yaml.safe_dump(recipe, sort_keys=False), *translate_overrides(overrides or [])]
+    tokens = translate_overrides(overrides or [])
+    args = ["--config", yaml.safe_dump(resolve_root(recipe, tokens), sort_keys=False), *tokens]
     return _make_cli(args, source=path, run=False)
 
 
