@@ -30,6 +30,8 @@ COMMANDS: Mapping[str, tuple[str, str]] = MappingProxyType(
         "data": ("motioncraft.cli.data", "build datasets in the MotionCraft format and summarise them"),
         "plugins": ("motioncraft.cli.plugins", "list the installed modality plugins and check them (doctor)"),
         "recipes": ("motioncraft.cli.recipes", "list, show and copy the shipped recipes"),
+        "eval": ("motioncraft.cli.eval", "score a model with the MC-Bench protocol (results.json + results.md)"),
+        "ablate": ("motioncraft.cli.ablate", "train and score the paper's ablation rows (static/dynamic graph, sizes)"),
     }
 )
 

@@ -1,0 +1,160 @@
+"""``motioncraft eval --model DIR [--branch DIR ...] --evaluator DIR --data DIR --out DIR``: score a model on MC-Bench.
+
+Generates over a dataset split and computes every metric of the task (T2M: R-Precision top-1/2/3, FID,
+Diversity, MM-Dist; S2G: FID_H, FID_B, Face L2, Beat Align, Diversity; M2D: FID_H, FID_B, Diversity, Beat Align)
+for each repeat, then writes ``results.json`` and ``results.md`` (mean ± 95% confidence interval, Student's t,
+with the ground-truth row and the sample count of every figure) into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import typing
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+from motioncraft.cli.errors import PROG, run_guarded
+from motioncraft.errors import ConfigError
+
+NAME = f"{PROG} eval"
+
+
+class ConfigErrorParser(argparse.ArgumentParser):
+    """argparse whose usage errors are one-line :class:`ConfigError`\\ s (exit code 2)."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        raise ConfigError(f"{self.prog}: {message} (see --help)")
+
+
+def add_protocol_arguments(
+    parser: argparse.ArgumentParser, *, overwrite_help: str = "replace existing results in --out"
+) -> None:
+    """The protocol flags shared with ``motioncraft ablate``."""
+    group = parser.add_argument_group("protocol")
+    group.add_argument("--split", default="test", help="dataset split to score (default test)")
+    group.add_argument(
+        "--repeats", type=int, default=20, help="generation runs, each with its own seed (default 20, as the paper)"
+    )
+    group.add_argument("--steps", type=int, default=50, help="sampler steps (default 50)")
+    group.add_argument("--sampler", default="ddim", help="ddim (default) or ddpm")
+    group.add_argument("--seed", type=int, default=0, help="seed of the first repeat; repeat r uses seed + r")
+    group.add_argument("--batch-size", type=int, default=32, help="prompts per sampler call (default 32)")
+    group.add_argument("--max-samples", type=int, default=None, help="score only the first N items of the split")
+    group.add_argument("--min-frames", type=int, default=40, help="T2M: shortest clip scored (default 40)")
+    group.add_argument("--max-frames", type=int, default=196, help="T2M: frames scored per clip (default 196)")
+    group.add_argument("--device", default=None, help="cpu, cuda, cuda:1, ... (default: cuda when available)")
+    parser.add_argument("--overwrite", action="store_true", help=overwrite_help)
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from motioncraft.evaluation.runner import TASKS
+
+    tasks = "\n".join(f"  {name:<4} {spec.title}: {', '.join(spec.metrics)}" for name, spec in TASKS.items())
+    parser = ConfigErrorParser(
+        prog=NAME,
+        description=__doc__.split("\n\n", 1)[1].strip().replace("``", ""),
+        epilog=f"tasks and their metrics:\n{tasks}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        allow_abbrev=False,
+    )
+    parser.add_argument("--model", type=Path, required=True, metavar="DIR", help="stage-1 model bundle folder")
+    parser.add_argument(
+        "--branch",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="control branch folder (repeatable); s2g needs a speech branch, m2d a music one",
+    )
+    parser.add_argument(
+        "--evaluator",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="text-motion evaluator folder (needed by t2m; trained on the same dataset)",
+    )
+    parser.add_argument("--data", type=Path, required=True, metavar="DIR", help="built dataset folder")
+    parser.add_argument("--task", default="t2m", choices=list(TASKS), help="t2m (default), s2g or m2d")
+    parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for results.json/.md")
+    parser.add_argument("--label", default="MotionCraft", help="the model's row name in the tables")
+    parser.add_argument("--window", type=int, default=None, help="s2g/m2d window in frames (default 64 / 120)")
+    parser.add_argument("--stride", type=int, default=None, help="s2g/m2d window stride (default 64 / 30)")
+    add_protocol_arguments(parser)
+    return parser
+
+
+@contextlib.contextmanager
+def progress_bar(description: str, *, enabled: bool = True) -> Iterator[Callable[[int, int], None] | None]:
+    """A rich progress bar on stderr, driven by ``callback(done, total)``; ``None`` when not ``enabled``."""
+    if not enabled:
+        yield None
+        return
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    columns = (
+        TextColumn("[progress.description]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=Console(stderr=True)) as bar:
+        task = bar.add_task(description, total=None)
+
+        def update(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        yield update
+
+
+def settings_from_args(args: argparse.Namespace, **fixed: typing.Any):
+    """:class:`~motioncraft.evaluation.runner.EvalSettings` from the parsed protocol flags."""
+    from motioncraft.evaluation.runner import EvalSettings
+
+    values = {
+        "split": args.split,
+        "repeats": args.repeats,
+        "steps": args.steps,
+        "sampler": args.sampler,
+        "seed": args.seed,
+        "batch_size": args.batch_size,
+        "max_samples": args.max_samples,
+        "min_frames": args.min_frames,
+        "max_frames": args.max_frames,
+    }
+    return EvalSettings(**{**values, **fixed})
+
+
+def main(argv: list[str]) -> int:
+    """Run ``motioncraft eval`` with ``argv`` (the arguments after ``eval``)."""
+    from motioncraft.evaluation.report import check_outputs, results_table, write_results
+    from motioncraft.evaluation.runner import evaluate
+    from motioncraft.generation.pipeline import MotionCraft
+
+    args = build_parser().parse_args(argv)
+    settings = settings_from_args(args, task=args.task, label=args.label, window=args.window, stride=args.stride)
+    check_outputs(args.out, overwrite=args.overwrite)  # before loading anything: fail fast
+    pipeline = MotionCraft.load(args.model, args.branch, device=args.device)
+    with progress_bar(f"{settings.task}: GT + {settings.repeats} repeats", enabled=not args.no_progress) as tick:
+        results = evaluate(pipeline, args.data, settings, evaluator=args.evaluator, progress=tick)
+    json_path, md_path = write_results(results, args.out, overwrite=args.overwrite)
+    print(results_table(results))
+    for note in results["notes"]:
+        print(f"note: {note}")
+    print(f"wrote {json_path} and {md_path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_guarded(main, sys.argv[1:]))

@@ -1,0 +1,267 @@
+"""Evaluation reports: ``results.json`` and ``results.md`` (tables laid out like the paper's), and ablation tables.
+
+Everything here is a pure function of the results dict that :func:`motioncraft.evaluation.runner.evaluate` (or
+:func:`motioncraft.evaluation.ablation.run_ablation`) returns, so a report can be re-rendered from its JSON.
+Figures are ``mean ± half-width of the 95% confidence interval`` with 3 decimals (scientific notation below
+0.001), ``—`` where a metric is undefined.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from motioncraft.evaluation.runner import METRICS, describe_skipped
+from motioncraft.io.atomic import atomic_write_text, ensure_writable
+
+__all__ = [
+    "ABLATION_JSON",
+    "ABLATION_MD",
+    "RESULTS_JSON",
+    "RESULTS_MD",
+    "check_outputs",
+    "format_summary",
+    "render_ablation_markdown",
+    "render_json",
+    "render_markdown",
+    "results_table",
+    "write_ablation",
+    "write_results",
+]
+
+RESULTS_JSON = "results.json"
+RESULTS_MD = "results.md"
+ABLATION_JSON = "ablation.json"
+ABLATION_MD = "ablation.md"
+DIGITS = 3
+MISSING = "—"
+#: how a sample count is named in the counts table
+_COUNT_WORDS = {
+    "num_samples": "samples",
+    "num_dropped": "dropped",
+    "num_real": "real",
+    "num_generated": "generated",
+    "num_pairs": "pairs",
+    "num_sequences": "sequences",
+    "num_skipped": "skipped",
+    "num_values": "values",
+}
+_CHECK = {True: "✓", False: "✗"}
+
+
+# ------------------------------------------------------------------------------------------------ numbers
+def format_number(value: float | None, digits: int = DIGITS) -> str:
+    """``value`` with ``digits`` decimals, in scientific notation when it would round to 0."""
+    if value is None:
+        return MISSING
+    if value != 0 and abs(value) < 10.0**-digits:
+        return f"{value:.{digits - 1}e}"
+    return f"{value:.{digits}f}"
+
+
+def format_summary(summary: Mapping[str, Any] | None, digits: int = DIGITS) -> str:
+    """``"0.663 ± 0.006"`` from a :func:`~motioncraft.evaluation.runner.summarize` dict (no interval: the mean)."""
+    if not summary or summary.get("mean") is None:
+        return MISSING
+    mean = format_number(summary["mean"], digits)
+    return mean if summary.get("ci95") is None else f"{mean} ± {format_number(summary['ci95'], digits)}"
+
+
+def _header(key: str) -> str:
+    info = METRICS[key]
+    return f"{info.group} {info.label} {info.arrow}" if info.group else f"{info.label} {info.arrow}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]], align: Sequence[str]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(align) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def _counts(counts: Mapping[str, int]) -> str:
+    if not counts:
+        return MISSING
+    return ", ".join(f"{v} {_COUNT_WORDS.get(k, k)}" for k, v in counts.items())
+
+
+# ------------------------------------------------------------------------------------------------ one run
+def results_table(results: Mapping[str, Any]) -> str:
+    """The main Markdown table: one row per method (GT first), one column per metric in the paper's order."""
+    metrics = results["metrics"]
+    rows = [[row["label"], *(format_summary(row["metrics"].get(k)) for k in metrics)] for row in results["rows"]]
+    return _table(["Method", *(_header(k) for k in metrics)], rows, [":--", *("--:" for _ in metrics)])
+
+
+def counts_table(results: Mapping[str, Any]) -> str:
+    """Sample counts behind every figure (metrics of one group sharing counts are one line)."""
+    lines, seen = [], set()
+    for key in results["metrics"]:
+        info = METRICS[key]
+        name = info.group or info.label
+        counts = [row["counts"].get(key, {}) for row in results["rows"]]
+        if info.group and (name, json.dumps(counts, sort_keys=True)) in seen:
+            continue
+        seen.add((name, json.dumps(counts, sort_keys=True)))
+        lines.append([name, *(_counts(c) for c in counts)])
+    return _table(["Metric", *(row["label"] for row in results["rows"])], lines, [":--"] * (len(results["rows"]) + 1))
+
+
+def _interval_note(results: Mapping[str, Any]) -> str:
+    n = results["protocol"]["repeats"]
+    if n < 2:
+        return "One repeat: figures are single values without a confidence interval."
+    dof = f"{n - 1} degree{'s' if n > 2 else ''} of freedom"
+    return f"Mean ± half-width of the 95% confidence interval over {n} repeats (Student's t, {dof})."
+
+
+def _provenance(results: Mapping[str, Any]) -> list[str]:
+    data, protocol = results["dataset"], results["protocol"]
+    left_out = results.get("skipped") or {}
+    skipped = f"; left out: {describe_skipped(left_out)}" if left_out else ""
+    window = f", windows of {protocol['window']} frames every {protocol['stride']}" if protocol.get("window") else ""
+    evaluator = results.get("evaluator")
+    model = results.get("model") or {}
+    branches = model.get("branches") or {}
+    branch_text = ", ".join(f"{m} `{p}`" for m, p in branches.items()) or "none"
+    model_text = f"`{model['model']}`" if model.get("model") else "in-memory generator"
+    if model.get("backbone_id"):
+        model_text += f" (backbone `{model['backbone_id']}`)"
+    versions = ", ".join(f"{k} {v}" for k, v in results.get("versions", {}).items())
+    ranking = f"; R-Precision in batches of {protocol['r_precision_batch']}" if "top1" in results["metrics"] else ""
+    return [
+        f"- dataset: `{data['name']}` (manifest `{data['fingerprint']}`), split `{data['split']}`: "
+        f"{results['num_samples']} samples{window}{skipped}",
+        f"- evaluator: {evaluator['describe'] if evaluator else 'not used'}",
+        f"- model: {model_text}; branches: {branch_text}",
+        f"- protocol: {protocol['repeats']} repeats ({protocol['seeds']}); {protocol['sampler']} sampler, "
+        f"steps: {protocol['steps']}; generation batches of {protocol['batch_size']}{ranking}; "
+        f"Diversity over at most {protocol['diversity_pairs']} pairs",
+        f"- created {results['created']} with {versions}",
+    ]
+
+
+def render_markdown(results: Mapping[str, Any]) -> str:
+    """``results.md``: the table, the sample counts, the provenance and any notes."""
+    data = results["dataset"]
+    parts = [
+        f"# MC-Bench {results['title']} ({results['task']}): `{data['name']}`, split `{data['split']}`",
+        "",
+        results_table(results),
+        "",
+        _interval_note(results) + " GT: the real test motions scored against themselves (and their captions).",
+        "",
+        "## Sample counts",
+        "",
+        counts_table(results),
+        "",
+        "## Provenance",
+        "",
+        *_provenance(results),
+    ]
+    if results.get("notes"):
+        parts += ["", "## Notes", "", *(f"- {n}" for n in results["notes"])]
+    return "\n".join(parts) + "\n"
+
+
+def render_json(results: Mapping[str, Any]) -> str:
+    """``results.json``: the results dict, indented, with no NaN (undefined values are ``null``)."""
+    return json.dumps(results, indent=2, allow_nan=False, ensure_ascii=False) + "\n"
+
+
+def check_outputs(out_dir: str | Path, names: Sequence[str] = (RESULTS_JSON, RESULTS_MD), *, overwrite: bool) -> Path:
+    """Refuse (before any work) to replace existing results unless ``overwrite``; returns the folder."""
+    out_dir = Path(out_dir)
+    for name in names:
+        ensure_writable(out_dir / name, overwrite=overwrite)
+    return out_dir
+
+
+def write_results(results: Mapping[str, Any], out_dir: str | Path, *, overwrite: bool = False) -> tuple[Path, Path]:
+    """Write ``results.json`` and ``results.md`` atomically into ``out_dir``; returns their paths."""
+    out_dir = check_outputs(out_dir, overwrite=overwrite)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    json_path = atomic_write_text(out_dir / RESULTS_JSON, render_json(results), overwrite=overwrite)
+    md_path = atomic_write_text(out_dir / RESULTS_MD, render_markdown(results), overwrite=overwrite)
+    return json_path, md_path
+
+
+# ------------------------------------------------------------------------------------------------ ablation
+def _best(rows: Sequence[Mapping[str, Any]], key: str) -> float | None:
+    means = [r["metrics"].get(key, {}).get("mean") for r in rows]
+    means = [m for m in means if m is not None]
+    if len(means) < 2:
+        return None
+    return max(means) if METRICS[key].higher_is_better else min(means)
+
+
+def _cells(rows: Sequence[Mapping[str, Any]], metrics: Sequence[str]) -> list[list[str]]:
+    """Metric cells of ``rows``; the best value of each column in bold (the paper's red background)."""
+    best = {k: _best(rows, k) for k in metrics}
+    out = []
+    for row in rows:
+        cells = []
+        for k in metrics:
+            summary = row["metrics"].get(k)
+            text = format_summary(summary)
+            mean = None if not summary else summary.get("mean")
+            cells.append(f"**{text}**" if best[k] is not None and mean == best[k] else text)
+        out.append(cells)
+    return out
+
+
+def _size_label(row: Mapping[str, Any]) -> str:
+    params = row["parameters"]
+    amount = f"{params / 1e6:.2f}M" if params >= 1e5 else f"{params / 1e3:.1f}K"
+    return f"MotionCraft-{row['size'].title()}-({row['num_layers']}, {row['part_dim']}, {amount})"
+
+
+def render_ablation_markdown(ablation: Mapping[str, Any]) -> str:
+    """The ablation table like the paper's: (a) static/dynamic graph switches, (b) model sizes (both graphs on)."""
+    metrics = ablation["metrics"]
+    rows = ablation["rows"]
+    reference = ablation.get("reference_size", "tiny")
+    design = sorted((r for r in rows if r["size"] == reference), key=lambda r: (r["dynamic_graph"], r["static_graph"]))
+    scaling = sorted((r for r in rows if r["dynamic_graph"] and r["static_graph"]), key=lambda r: r["parameters"])
+    headers = [_header(k) for k in metrics]
+    align = ["--:"] * len(metrics)
+    data = ablation["dataset"]
+    parts = [
+        f"# MotionCraft ablation: {ablation['title']} on `{data['name']}`, split `{data['split']}`",
+        "",
+        f"Every row trained for its recipe's steps (or `--max-steps`) and scored with {ablation['protocol']['repeats']} "
+        "repeats; mean ± 95% confidence half-width (Student's t). Best value of each column in bold.",
+    ]
+    if design:
+        body = [
+            [_CHECK[r["dynamic_graph"]], _CHECK[r["static_graph"]], r["name"], *cells]
+            for r, cells in zip(design, _cells(design, metrics), strict=True)
+        ]
+        table = _table(["Dynamic-Spatial", "Static-Spatial", "Row", *headers], body, [":-:", ":-:", ":--", *align])
+        parts += ["", "## (a) Model design", "", table]
+    if any(r["size"] != reference for r in scaling):  # the reference row alone is no scaling study
+        body = [[_size_label(r), r["name"], *cells] for r, cells in zip(scaling, _cells(scaling, metrics), strict=True)]
+        table = _table(["Model (layers, D_b, params)", "Row", *headers], body, [":--", ":--", *align])
+        parts += ["", "## (b) Scaling", "", table]
+    gt = ablation.get("ground_truth")
+    if gt:
+        values = ", ".join(f"{_header(k)[:-2]} {format_summary(gt.get(k))}" for k in metrics)
+        parts += ["", f"Ground truth: {values}."]
+    steps = ", ".join(f"{r['name']} {r['global_step']}" for r in rows)
+    versions = ", ".join(f"{k} {v}" for k, v in ablation.get("versions", {}).items())
+    parts += [
+        "",
+        f"Training steps: {steps}. Per-row results (counts, provenance): `<row>/eval/{RESULTS_MD}`.",
+        f"Created {ablation['created']} with {versions}.",
+    ]
+    return "\n".join(parts) + "\n"
+
+
+def write_ablation(ablation: Mapping[str, Any], out_dir: str | Path) -> tuple[Path, Path]:
+    """Write ``ablation.json`` and ``ablation.md`` atomically (they are rewritten as rows complete)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    json_path = atomic_write_text(out_dir / ABLATION_JSON, render_json(ablation))
+    md_path = atomic_write_text(out_dir / ABLATION_MD, render_ablation_markdown(ablation))
+    return json_path, md_path

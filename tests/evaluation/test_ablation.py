@@ -1,0 +1,231 @@
+"""The ablation harness: rows read from recipes, trained through ``fit``, scored, tabulated, resumed."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from motioncraft.errors import ConfigError
+from motioncraft.evaluation.ablation import (
+    DEFAULT_ROWS,
+    AblationRow,
+    available_rows,
+    rebase_paths,
+    resolve_rows,
+    run_ablation,
+)
+from motioncraft.evaluation.report import ABLATION_JSON, ABLATION_MD
+from motioncraft.evaluation.runner import EvalSettings
+from motioncraft.recipes import find_recipe, read_yaml_mapping
+
+from .test_runner import TINY_BACKBONE, save_tiny_evaluator, write_eval_dataset
+
+#: the paper's four design rows and the sizes, (static, dynamic, size)
+PAPER_ROWS = {
+    "full": (True, True, "tiny"),
+    "static-off": (False, True, "tiny"),
+    "dynamic-off": (True, False, "tiny"),
+    "both-off": (False, False, "tiny"),
+    "small": (True, True, "small"),
+    "small-deep": (True, True, "small-deep"),
+    "medium": (True, True, "medium"),
+    "large": (True, True, "large"),
+}
+
+
+def test_the_shipped_rows_are_the_papers():
+    rows = available_rows()
+    assert {name: (r.static_graph, r.dynamic_graph, r.size) for name, r in rows.items()} == PAPER_ROWS
+    assert (rows["large"].num_layers, rows["large"].part_dim) == (16, 128)
+    assert set(DEFAULT_ROWS) == {"full", "static-off", "dynamic-off", "both-off"}
+    assert all(r.description.startswith(f"Ablation row {r.name}:") for r in rows.values())
+
+
+@pytest.mark.parametrize("name", sorted(PAPER_ROWS))
+def test_every_ablation_recipe_parses_and_instantiates(name, tmp_path):
+    from motioncraft.training.lightning_cli import validate_recipe
+
+    cli = validate_recipe(f"ablation/{name}", [f"trainer.default_root_dir={tmp_path}"])
+    config = cli.model.model.backbone.config
+    static, dynamic, _ = PAPER_ROWS[name]
+    assert (config.static_graph, config.dynamic_graph) == (static, dynamic)
+    assert cli.trainer.max_steps == available_rows()[name].max_steps
+
+
+def test_rows_resolve_from_names_files_and_all(tmp_path):
+    assert [r.name for r in resolve_rows("full, both-off")] == ["full", "both-off"]
+    assert len(resolve_rows("all")) == len(PAPER_ROWS)
+    assert [r.name for r in resolve_rows(None)] == list(DEFAULT_ROWS)
+    mine = tmp_path / "mine.yaml"
+    mine.write_text(find_recipe("ablation/full").read_text())
+    assert resolve_rows([str(mine)])[0].name == "mine"
+    with pytest.raises(ConfigError, match="unknown ablation row 'nope'"):
+        resolve_rows("nope")
+    with pytest.raises(ConfigError, match="distinct"):
+        resolve_rows("full,full")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("model: {class_path: motioncraft.evaluation.training.EvaluatorModule}\ntrainer: {max_steps: 3}\n")
+    with pytest.raises(ConfigError, match="TextToMotion"):
+        AblationRow.from_recipe("bad", bad)
+
+
+def test_paths_under_the_run_root_are_rebased():
+    recipe = {
+        "trainer": {
+            "default_root_dir": "runs/a",
+            "logger": [{"init_args": {"save_dir": "runs/a"}}],
+            "callbacks": [{"init_args": {"dirpath": "runs/a/checkpoints"}}, {"x": "runs/ab"}],
+        }
+    }
+    moved = rebase_paths(recipe, "runs/a", "/out/full")
+    assert moved["trainer"]["logger"][0]["init_args"]["save_dir"] == "/out/full"
+    assert moved["trainer"]["callbacks"][0]["init_args"]["dirpath"] == "/out/full/checkpoints"
+    assert moved["trainer"]["callbacks"][1]["x"] == "runs/ab"  # a sibling folder is not below the root
+
+
+def tiny_row_recipe(folder: Path, name: str) -> Path:
+    """A shipped row with the backbone and text stack shrunk to seconds of CPU (its graph switches kept)."""
+    recipe = read_yaml_mapping(find_recipe(f"ablation/{name}"))
+    args = recipe["model"]["init_args"]
+    args["backbone"] = {**TINY_BACKBONE, **args["backbone"]}
+    args.update({"text_width": 32, "text_layers": 1, "text_heads": 2, "text_ff_dim": 64, "warmup_steps": 0})
+    recipe["data"]["init_args"]["batch_size"] = 4
+    recipe["trainer"].update({"enable_progress_bar": False, "val_check_interval": 1000, "num_sanity_val_steps": 0})
+    recipe["trainer"]["callbacks"] = [
+        c for c in recipe["trainer"]["callbacks"] if "RichProgressBar" not in c["class_path"]
+    ]
+    path = folder / f"{name}.yaml"
+    folder.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(recipe, sort_keys=False))
+    return path
+
+
+@pytest.fixture(scope="module")
+def ablation_data(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("ablation")
+    data = write_eval_dataset(root / "data", test=32, train=6)
+    return {"root": root, "data": data, "evaluator": save_tiny_evaluator(root / "evaluator", data)}
+
+
+def test_two_rows_train_score_tabulate_and_resume(ablation_data, tmp_path):
+    rows = resolve_rows([str(tiny_row_recipe(tmp_path / "rows", n)) for n in ("full", "both-off")])
+    out = tmp_path / "out"
+    settings = EvalSettings(repeats=2, steps=1)
+    logs: list[str] = []
+    ablation = run_ablation(
+        rows,
+        data=ablation_data["data"],
+        evaluator=ablation_data["evaluator"],
+        out_dir=out,
+        settings=settings,
+        max_steps=2,
+        log=logs.append,
+    )
+
+    assert [r["name"] for r in ablation["rows"]] == ["full", "both-off"]
+    full, off = ablation["rows"]
+    assert (full["static_graph"], full["dynamic_graph"], off["static_graph"], off["dynamic_graph"]) == (
+        True,
+        True,
+        False,
+        False,
+    )
+    assert full["global_step"] == off["global_step"] == 2
+    assert full["parameters"] > off["parameters"]  # the graphs have weights
+    for row in ablation["rows"]:
+        assert row["counts"]["top1"] == {"num_samples": 32, "num_dropped": 0}
+        assert row["metrics"]["fid"]["n"] == 2 and row["metrics"]["fid"]["ci95"] is not None
+        assert (out / row["name"] / "model" / "config.json").is_file()
+        assert (out / row["name"] / "eval" / "results.md").is_file()
+        assert not (Path.cwd() / "runs" / "ablation" / row["name"]).exists()  # nothing outside OUT
+    # the recipe copy trained with moved log/checkpoint folders
+    copy = yaml.safe_load((out / "full" / "recipe.yaml").read_text())
+    assert copy["trainer"]["logger"][0]["init_args"]["save_dir"] == str((out / "full").resolve())
+    assert ablation["ground_truth"]["fid"]["mean"] == pytest.approx(0.0, abs=1e-6)
+
+    saved = json.loads((out / ABLATION_JSON).read_text())
+    assert [r["name"] for r in saved["rows"]] == ["full", "both-off"]
+    table = (out / ABLATION_MD).read_text()
+    assert "## (a) Model design" in table and "| ✗ | ✗ | both-off |" in table and "| ✓ | ✓ | full |" in table
+    assert "## (b) Scaling" not in table  # no row of another size
+
+    # a second run reuses both models and both results
+    logs.clear()
+    again = run_ablation(
+        rows,
+        data=ablation_data["data"],
+        evaluator=ablation_data["evaluator"],
+        out_dir=out,
+        settings=settings,
+        max_steps=2,
+        log=logs.append,
+    )
+    assert sum("reusing the model" in line for line in logs) == 2 and sum("reusing" in line for line in logs) == 4
+    assert again["rows"][0]["metrics"] == ablation["rows"][0]["metrics"]
+    # another protocol re-scores without retraining
+    logs.clear()
+    run_ablation(
+        rows[:1],
+        data=ablation_data["data"],
+        evaluator=ablation_data["evaluator"],
+        out_dir=out,
+        settings=EvalSettings(repeats=1, steps=1),
+        max_steps=2,
+        log=logs.append,
+    )
+    assert sum("reusing" in line for line in logs) == 1
+
+
+def test_only_text_to_motion_rows_are_scored(ablation_data, tmp_path):
+    with pytest.raises(ConfigError, match="text-to-motion"):
+        run_ablation(
+            resolve_rows("full"),
+            data=ablation_data["data"],
+            evaluator=ablation_data["evaluator"],
+            out_dir=tmp_path,
+            settings=EvalSettings(task="s2g"),
+        )
+
+
+def test_ablate_cli_lists_rows_and_needs_its_folders(capsys):
+    from motioncraft.cli.ablate import main
+
+    assert main(["--list"]) == 0
+    listing = capsys.readouterr().out
+    assert "static-off" in listing and "large        large (16, 128), static on, dynamic on" in listing
+    with pytest.raises(ConfigError, match="--data, --evaluator, --out"):
+        main([])
+
+
+@pytest.mark.slow
+def test_ablate_cli_on_the_shipped_recipes(ablation_data, tmp_path, capsys):
+    """The full path: shipped Tiny recipes (4 layers, MiniLM), 3 steps each, CLI output."""
+    from motioncraft.cli.ablate import main
+
+    out = tmp_path / "out"
+    code = main(
+        [
+            "--data",
+            str(ablation_data["data"]),
+            "--evaluator",
+            str(ablation_data["evaluator"]),
+            "--out",
+            str(out),
+            "--rows",
+            "full,both-off",
+            "--max-steps",
+            "3",
+            "--repeats",
+            "2",
+            "--steps",
+            "2",
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "## (a) Model design" in printed and "| ✗ | ✗ | both-off |" in printed
+    assert json.loads((out / ABLATION_JSON).read_text())["rows"][1]["name"] == "both-off"
