@@ -21,6 +21,7 @@ from motioncraft.cli.errors import PROG, run_guarded
 #: subcommand -> (``"module"`` exposing ``main(argv) -> int``, or ``"module:function"``; one-line help)
 COMMANDS: Mapping[str, tuple[str, str]] = MappingProxyType(
     {
+        "quickstart": ("motioncraft.cli.quickstart", "build the synthetic dataset, train, and generate examples (CPU minutes)"),
         "fit": ("motioncraft.training.lightning_cli:fit", "train a model from a recipe (LightningCLI fit)"),
         "validate": ("motioncraft.training.lightning_cli:validate", "evaluate a recipe's model on the validation split"),
         "test": ("motioncraft.training.lightning_cli:test", "evaluate a recipe's model on the test split"),

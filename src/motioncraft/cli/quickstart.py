@@ -1,0 +1,109 @@
+"""``motioncraft quickstart``: the whole pipeline on the bundled synthetic dataset, on a laptop CPU.
+
+1. build the synthetic dataset, 2. train a small backbone (stage 1), 3. train the speech and the music
+branches on it (stage 2), 4. generate from a text prompt, a synthetic speech clip and a synthetic music
+clip, writing npz, bvh and mp4 (with sound) for each into ``OUT/results``. Steps that already finished
+are reused, so an interrupted quick start resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from motioncraft.cli.errors import PROG
+
+TEXT_PROMPT = "a person walks forward and waves with the right hand"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=f"{PROG} quickstart", description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", default="outputs/quickstart", help="folder for data, runs and results (default %(default)s)")
+    p.add_argument("--t2m-steps", type=int, default=500, help="stage-1 training steps (default %(default)s)")
+    p.add_argument("--branch-steps", type=int, default=150, help="training steps per control branch (default %(default)s)")
+    p.add_argument("--steps", type=int, default=50, help="sampling steps when generating (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--text", default=TEXT_PROMPT, help="the prompt of the text example")
+    p.add_argument("--retrain", action="store_true", help="train again even when a finished model exists")
+    return p
+
+
+def main(argv: list[str]) -> int:
+    args = build_parser().parse_args(argv)
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    out = Path(args.out)
+    started = time.perf_counter()
+    data = out / "data" / "synth"
+    runs = out / "runs"
+
+    def stage(title: str) -> None:
+        console.rule(f"[bold]{title}[/bold]  [dim]({time.perf_counter() - started:.0f} s)[/dim]")
+
+    stage("1/4 synthetic dataset")
+    from motioncraft.data.store import is_dataset_dir
+
+    if is_dataset_dir(data):
+        console.print(f"reusing {data}")
+    else:
+        from motioncraft.data.synth import build_synth
+
+        build_synth(data, seed=args.seed, progress=True)
+
+    from motioncraft.training.lightning_cli import run
+
+    common = [f"data.data_dir={data}", f"seed_everything={args.seed}"]
+    model = runs / "t2m" / "model"
+    stage("2/4 backbone (text-to-motion)")
+    if (model / "config.json").is_file() and not args.retrain:
+        console.print(f"reusing {model}")
+    else:
+        run("fit", ["--recipe", "t2m/quickstart-synth", *common, f"trainer.default_root_dir={runs / 't2m'}",
+                    f"trainer.max_steps={args.t2m_steps}", f"trainer.val_check_interval={max(1, args.t2m_steps // 2)}"])
+
+    branches = {}
+    for name, recipe in (("speech", "s2g-synth"), ("music", "m2d-synth")):
+        stage(f"3/4 {name} branch")
+        folder = runs / recipe / "branch"
+        branches[name] = folder
+        if (folder / "branch.json").is_file() and not args.retrain:
+            console.print(f"reusing {folder}")
+            continue
+        run("fit", ["--recipe", recipe, *common, f"model.backbone={model}", "data.batch_size=16",
+                    f"trainer.default_root_dir={runs / recipe}", f"trainer.max_steps={args.branch_steps}",
+                    f"trainer.val_check_interval={max(1, args.branch_steps // 2)}"])
+
+    stage("4/4 generate")
+    results = out / "results"
+    speech_clip, music_clip = _test_clips(data)
+    from motioncraft.cli.generate import main as generate
+
+    base = ["--model", str(model), "--steps", str(args.steps), "--seed", str(args.seed), "--format", "npz,bvh,mp4",
+            "--overwrite", "--out"]
+    generate([*base, str(results / "text"), "--text", args.text, "--seconds", "6"])
+    generate([*base, str(results / "speech"), "--branch", str(branches["speech"]), "--speech", str(speech_clip),
+              "--text", "a person is giving a speech"])
+    generate([*base, str(results / "music"), "--branch", str(branches["music"]), "--music", str(music_clip)])
+    console.rule(f"done in {time.perf_counter() - started:.0f} s")
+    print(f"results: {results.resolve()}")
+    return 0
+
+
+def _test_clips(data: Path) -> tuple[Path, Path]:
+    """The first test-split speech and music recordings of the synthetic dataset."""
+    from motioncraft.data.store import MotionStore
+    from motioncraft.errors import InputFileError
+
+    store = MotionStore.open(data)
+    found: dict[str, Path] = {}
+    for i, seq in enumerate(store):
+        path = store.audio_path(i)
+        if seq.split == "test" and path is not None:
+            for modality in seq.features:
+                found.setdefault(modality, path)
+    missing = [m for m in ("speech", "music") if m not in found]
+    if missing:
+        raise InputFileError(f"the dataset has no test-split {' or '.join(missing)} audio", path=data)
+    return found["speech"], found["music"]
