@@ -8,9 +8,9 @@ Measures, for a 196-frame clip and 77 text tokens (both models get the same 77 t
     ``torch.utils.flop_counter``) and the achieved FLOP/s as a fraction of a measured fp32 GEMM peak;
   * training samples/s at batch 32 (forward + backward + Adam step, x0 MSE loss);
   * the per-sample cost of a guided step at batch 32 vs batch 1;
+  * guided DDIM-50 vs DDPM-1000 sampling time for one clip (``--quick``: 100 DDPM steps, scaled);
   * optionally ``torch.compile`` and bf16 autocast gains.
 Timings interleave the two models and report the minimum over repeats (the machine may be shared).
-DDIM-50 vs DDPM-1000 wall time needs the samplers: see ``sampler_timing`` (a labelled hook).
 """
 
 from __future__ import annotations
@@ -210,15 +210,40 @@ def train_step_fn(model: nn.Module, batch: int, gen: torch.Generator, mdm: bool)
     return step
 
 
-def sampler_timing(step_seconds: float) -> str:
-    """HOOK for the integrator: DDIM-50 vs DDPM-1000 wall time needs ``motioncraft.diffusion``.
+def sampler_timing(tiny: MotionCraftBackbone, gen: torch.Generator, ddpm_steps: int) -> str:
+    """Wall time of one clip sampled by guided DDIM-50 and by guided DDPM (``ddpm_steps`` of 1000; scaled if fewer)."""
+    from motioncraft.diffusion import ClassifierFreeGuidance, DDIMSampler, GaussianDiffusion
 
-    Until the samplers exist this only extrapolates from one measured guided step (labelled as such).
-    """
-    return (
-        "samplers not measured here (integrator hook `sampler_timing`); extrapolated from one guided step: "
-        f"DDIM-50 ≈ {50 * step_seconds:.2f} s, DDPM-1000 ≈ {1000 * step_seconds:.1f} s per clip"
-    )
+    diffusion = GaussianDiffusion()
+    text = torch.randn(1, TEXT_TOKENS, TEXT_DIM, generator=gen)
+
+    def conditioned(x_t: Tensor, t: Tensor, active: dict[str, Tensor]) -> Tensor:
+        rows = x_t.shape[0]
+        mask = active["text"][:, None].expand(rows, TEXT_TOKENS)
+        return tiny(x_t, t, text.expand(rows, -1, -1), mask)
+
+    guided = ClassifierFreeGuidance(conditioned, {"text": 2.5})
+    shape = (1, FRAMES, FRAME_DIM)
+    with torch.inference_mode():
+        start = time.perf_counter()
+        DDIMSampler(diffusion, num_steps=50).sample(guided, shape, generator=0)
+        ddim = time.perf_counter() - start
+        start = time.perf_counter()
+        _ddpm_prefix(diffusion, guided, shape, ddpm_steps)
+        ddpm = (time.perf_counter() - start) * (1000 / ddpm_steps)
+    label = "measured" if ddpm_steps == 1000 else f"{ddpm_steps} of 1000 steps measured, scaled"
+    return f"sampling one {FRAMES}-frame clip, guided: DDIM-50 {ddim:.2f} s vs DDPM-1000 {ddpm:.1f} s ({label}); {ddpm / ddim:.0f}x"
+
+
+def _ddpm_prefix(diffusion, guided, shape, steps: int) -> None:
+    """Run the first ``steps`` reverse steps of full 1000-step DDPM (each costs the same)."""
+    from motioncraft.diffusion import DDPMSampler
+
+    sampler = DDPMSampler(diffusion)
+    x = torch.randn(shape, generator=torch.Generator().manual_seed(0))
+    for index in range(999, 999 - steps, -1):
+        t = torch.full((shape[0],), index, dtype=torch.long)
+        x = sampler.step(x, guided(x, t), index, None)
 
 
 # -- main -----------------------------------------------------------------------------------------
@@ -353,7 +378,7 @@ def main(argv: list[str] | None = None) -> None:
             f"({bt['fp32'].best / bt['bf16'].best:.2f}x)"
         )
 
-    print("\n" + sampler_timing(times["tiny"].best))
+    print("\n" + sampler_timing(tiny, gen, ddpm_steps=100 if args.quick else 1000))
 
 
 if __name__ == "__main__":
