@@ -1,7 +1,8 @@
-"""``motioncraft plugins list|doctor`` — what modality plugins are installed and whether they work.
+"""``motioncraft plugins list|doctor|new`` — what modality plugins are installed, whether they work, and a new one.
 
 ``list`` only reads the plugins' specs (plain data); ``doctor`` imports each plugin's extractor, encoder
-and dataset adapter and looks for its recipes, and exits with code 2 when any check fails.
+and dataset adapter and looks for its recipes, and exits with code 2 when any check fails; ``new`` writes a
+ready-to-install plugin package (see :mod:`motioncraft.plugins.scaffold`).
 """
 
 from __future__ import annotations
@@ -9,9 +10,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from motioncraft.cli.errors import PROG, run_guarded
 from motioncraft.plugins.registry import DISABLE_ENV, KNOWN_MODALITIES, Check, PluginRecord, Registry, diagnose
+from motioncraft.plugins.scaffold import DEFAULT_FEATURE_DIM, DEFAULT_FEATURE_RATE, create_plugin
 
 _STATUS_STYLE = {"ok": "green", "duplicate": "yellow"}
 
@@ -26,6 +29,16 @@ def build_parser() -> argparse.ArgumentParser:
     doctor.add_argument("names", nargs="*", metavar="NAME", help="modalities to check (default: all)")
     doctor.add_argument("--json", action="store_true", help="print the checks as JSON")
     doctor.set_defaults(run=_doctor)
+    new = actions.add_parser("new", help="write a new modality plugin package motioncraft-NAME/ to start from")
+    new.add_argument("name", metavar="NAME", help="modality name: 2-32 lowercase letters, digits or '_'")
+    new.add_argument("--dir", type=Path, default=Path("."), help="folder to create the package in (default: .)")
+    new.add_argument("--feature-dim", type=int, default=DEFAULT_FEATURE_DIM,
+                     help=f"channels per feature frame (default {DEFAULT_FEATURE_DIM})")
+    new.add_argument("--feature-rate", type=float, default=DEFAULT_FEATURE_RATE,
+                     help=f"feature frames per second (default {DEFAULT_FEATURE_RATE:g})")
+    new.add_argument("--description", default=None, help="one-line description of the modality")
+    new.add_argument("--overwrite", action="store_true", help="replace an existing package of the same name")
+    new.set_defaults(run=_new)
     return parser
 
 
@@ -84,6 +97,24 @@ def _doctor(args: argparse.Namespace) -> int:
     else:
         _print_checks(results, failed)
     return 2 if failed else 0
+
+
+def _new(args: argparse.Namespace) -> int:
+    folder = create_plugin(
+        args.name,
+        args.dir,
+        feature_dim=args.feature_dim,
+        feature_rate=args.feature_rate,
+        description=args.description,
+        overwrite=args.overwrite,
+    )
+    print(folder)
+    print(
+        f"next: pip install -e {folder}  (add --no-deps if motioncraft is installed), then "
+        f"'{PROG} plugins doctor {args.name}' and 'python -m pytest {folder / 'tests'}'",
+        file=sys.stderr,
+    )
+    return 0
 
 
 def _print_checks(results: list[tuple[PluginRecord, list[Check]]], failed: int) -> None:
