@@ -38,6 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--prompts", default=None, help="file with one prompt per line: generate them all in one batch")
     p.add_argument("--speech", default=None, help="speech audio file (wav, flac, ogg, mp3)")
     p.add_argument("--music", default=None, help="music audio file (wav, flac, ogg, mp3)")
+    p.add_argument("--cond", action="append", default=[], metavar="NAME=FILE",
+                   help="input of another installed modality plugin, e.g. --cond grip=force.npy; repeatable")
     p.add_argument("--seconds", type=float, default=None, help="motion length (default: the audio's, or 6 s for text)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, default=50, help="sampling steps (default 50)")
@@ -90,11 +92,12 @@ def main(argv: list[str]) -> int:
     if args.prompts and (args.text or args.timeline or args.speech or args.music):
         raise ConfigError("--prompts generates text-only motions; it cannot be combined with --text, --timeline or audio")
     texts, at = _timeline(args)
-    for audio in (args.speech, args.music):
-        if audio is not None and not Path(audio).exists():
+    extra = _conditions(args.cond)
+    for source in (args.speech, args.music, *extra.values()):
+        if source is not None and not Path(source).exists():
             from motioncraft.errors import InputFileError
 
-            raise InputFileError("audio file not found", path=audio)
+            raise InputFileError("input file not found", path=source)
 
     import motioncraft
 
@@ -106,7 +109,7 @@ def main(argv: list[str]) -> int:
                                           sampler=args.sampler, guidance=guidance or None, progress=progress)
             named = [(f"{i:03d}_{_slug(p)}", m) for i, (p, m) in enumerate(zip(prompts, motions, strict=True))]
         else:
-            motion = pipe.generate(texts, speech=args.speech, music=args.music, seconds=args.seconds, at=at,
+            motion = pipe.generate(texts, speech=args.speech, music=args.music, conditions=extra, seconds=args.seconds, at=at,
                                    seed=args.seed, steps=args.steps, sampler=args.sampler, guidance=guidance or None,
                                    scales=scales or None, progress=progress)
             named = [(args.name, motion)]
@@ -124,6 +127,16 @@ def main(argv: list[str]) -> int:
         raise
     print(f"wrote {len(named)} motion(s) to {out}")
     return 0
+
+
+def _conditions(items: list[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep or not name.strip() or not path:
+            raise ConfigError(f"--cond must look like NAME=FILE, got {item!r}")
+        out[name.strip()] = path
+    return out
 
 
 def _timeline(args: argparse.Namespace) -> tuple[list[str] | None, list[float] | None]:

@@ -31,9 +31,6 @@ from motioncraft.motion.motion import Motion
 
 #: motion length for text alone when ``seconds`` is not given (HumanML3D clips average ~7 s)
 DEFAULT_TEXT_SECONDS = 6.0
-#: modalities the generator knows how to pass as keyword arguments
-AUDIO_MODALITIES = ("speech", "music")
-
 Progress = Callable[[int, int], None]
 
 
@@ -104,6 +101,7 @@ class MotionCraft:
         *,
         speech: AudioInput | None = None,
         music: AudioInput | None = None,
+        conditions: Mapping[str, AudioInput | Condition] | None = None,
         seconds: float | None = None,
         at: Sequence[float] | None = None,
         seed: int = 0,
@@ -115,7 +113,10 @@ class MotionCraft:
         overlap: int | None = None,
         progress: Progress | None = None,
     ) -> Motion:
-        """One motion from any mix of text (or a prompt timeline), speech and music.
+        """One motion from any mix of text (or a prompt timeline), speech, music and other modalities.
+
+        ``conditions`` passes inputs of any installed modality by name (``{"grip": "force.npy"}``);
+        ``speech=``/``music=`` are shorthands for the two shipped ones.
 
         ``seconds`` defaults to the longest audio's duration, else :data:`DEFAULT_TEXT_SECONDS`.
         ``guidance`` maps condition names (``text``, ``speech``, ``music``) to weights; a single number
@@ -123,7 +124,12 @@ class MotionCraft:
         a branch: its plugin's default). ``scales`` are the branches' residual scales (default 1).
         """
         texts = [text] if isinstance(text, str) or text is None else list(text)
-        conditions = self._load_conditions({"speech": speech, "music": music})
+        given = {"speech": speech, "music": music}
+        for name, value in (conditions or {}).items():
+            if given.get(name) is not None:
+                raise ConfigError(f"{name} is given twice (as {name}= and in conditions=)")
+            given[name] = value
+        conditions = self._load_conditions(given)
         seconds = self._duration(seconds, conditions)
         segments = build_timeline(texts, None if at is None else [float(a) for a in at], seconds)
         num_frames = max(1, round(seconds * FPS))
@@ -158,7 +164,7 @@ class MotionCraft:
                 for i, (x, tl) in enumerate(zip(xs, timelines, strict=True))]
 
     # -- internals -------------------------------------------------------------------------
-    def _load_conditions(self, given: dict[str, AudioInput | None]) -> dict[str, Condition]:
+    def _load_conditions(self, given: dict[str, AudioInput | Condition | None]) -> dict[str, Condition]:
         conditions = {}
         for name, value in given.items():
             if value is None:
@@ -167,7 +173,7 @@ class MotionCraft:
                 have = ", ".join(self.branches) or "none"
                 raise ConfigError(
                     f"{name} input given but no {name} branch is loaded (loaded branches: {have}); "
-                    f"pass the branch trained with the {name} plugin (e.g. --branch runs/{'s2g' if name == 'speech' else 'm2d'}-synth/branch)"
+                    f"pass the branch trained with the {name} plugin (--branch …/branch)"
                 )
             conditions[name] = load_condition(name, value)
         return conditions
@@ -201,9 +207,10 @@ class MotionCraft:
         if isinstance(guidance, int | float):
             guidance = {"text": float(guidance)}
         given = dict(guidance or {})
-        unknown = sorted(set(given) - {"text", *AUDIO_MODALITIES})
+        unknown = sorted(set(given) - {"text", *self.branches})
         if unknown:
-            raise ConfigError(f"unknown guidance condition(s) {', '.join(unknown)}; use text, speech or music")
+            known = ", ".join(["text", *self.branches])
+            raise ConfigError(f"unknown guidance condition(s) {', '.join(unknown)}; this model has: {known}")
         weights: dict[str, Weight] = {}
         for name in names:
             if name in given:
