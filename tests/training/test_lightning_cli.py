@@ -97,6 +97,9 @@ def test_unknown_key_and_wrong_type_name_the_key(tmp_path, tiny_dataset):
         run("fit", ["--recipe", str(recipe), "model.lr=fast"])
     with pytest.raises(ConfigError, match="max_stepz"):
         run("fit", ["--recipe", str(recipe), "trainer.max_stepz=3"])
+    # a value of the right type that the constructor refuses is a user error too, not an internal one
+    with pytest.raises(ConfigError, match="cond_dropout"):
+        run("fit", ["--recipe", str(recipe), "model.cond_dropout=1.5"])
 
 
 def test_fit_writes_checkpoints_and_a_loadable_bundle_then_resumes(tmp_path, tiny_dataset):

@@ -24,6 +24,8 @@ ALLOWED_PACKAGES = ("motioncraft", "lightning", "pytorch_lightning", "torch", "t
 #: recipe keys MotionCraft reads itself; they are not LightningCLI arguments
 RECIPE_ONLY_KEYS = ("modalities", "description")
 SUBCOMMANDS = ("fit", "validate", "test")
+#: ``--ckpt_path`` values Lightning resolves itself (anything else names a checkpoint file)
+LIGHTNING_CKPT_NAMES = ("last", "best", "hpc")
 
 _OVERRIDE = re.compile(r"^(?P<key>[A-Za-z_][\w.\-]*)=(?P<value>.*)$", re.S)
 
@@ -175,6 +177,11 @@ def run(subcommand: str, argv: list[str]) -> int:
     if args.print_config:
         lightning_args.append("--print_config")
     if args.ckpt_path is not None:
+        if args.ckpt_path not in LIGHTNING_CKPT_NAMES and not args.ckpt_path.startswith("registry"):
+            from motioncraft.checkpoints import load_lightning_checkpoint
+
+            # a missing, corrupt or pickle-carrying file is a one-line error here, not a crash inside Lightning
+            load_lightning_checkpoint(args.ckpt_path, mmap=True)
         lightning_args += ["--ckpt_path", args.ckpt_path]
     return _run_lightning(lightning_args, source=path)
 
@@ -214,6 +221,11 @@ def _make_cli(lightning_args: list[str], *, source: str, run: bool) -> Any:
                 auto_configure_optimizers=False,
             )
         except ArgumentError as exc:
+            raise ConfigError(condense_parser_error(str(exc)), path=source) from None
+        except ValueError as exc:
+            # jsonargparse wraps a constructor's ConfigError (bad value in the recipe) into a ValueError
+            if "Does not validate against any of the Union subtypes" not in str(exc) and "class_path" not in str(exc):
+                raise
             raise ConfigError(condense_parser_error(str(exc)), path=source) from None
 
 

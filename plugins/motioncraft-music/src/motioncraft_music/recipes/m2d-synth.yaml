@@ -8,7 +8,7 @@ model:
   init_args:
     backbone: runs/t2m-tiny-synth/model
     modality: music
-    num_blocks: 3
+    num_blocks: null   # the plugin default (K = 3), capped at the backbone depth
     unfreeze: none
     encoder: {hidden_dim: 64, num_layers: 3}
     cond_dropout: 0.1

@@ -8,7 +8,7 @@ model:
   init_args:
     backbone: runs/t2m-tiny-synth/model
     modality: speech
-    num_blocks: 2
+    num_blocks: null   # the plugin default (K = 2), capped at the backbone depth
     unfreeze: none
     encoder: {hidden_dim: 64, num_layers: 3}
     cond_dropout: 0.1
