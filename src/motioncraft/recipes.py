@@ -165,6 +165,8 @@ def read_yaml_mapping(path: Path) -> dict[str, Any]:
         raise ConfigError(f"invalid YAML: {_yaml_reason(exc)}", path=path) from exc
     except OmegaConfBaseException as exc:
         raise ConfigError(f"invalid recipe: {' '.join(str(exc).split())}", path=path) from exc
+    except RecursionError:  # PyYAML's composer recurses once per nesting level
+        raise ConfigError("is nested too deeply to be a recipe", path=path) from None
     return cast(dict[str, Any], OmegaConf.to_container(config, resolve=False))
 
 

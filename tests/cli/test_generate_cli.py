@@ -16,7 +16,6 @@ from motioncraft.errors import ConfigError, InputFileError, OutputExistsError
 from motioncraft.motion import Motion
 
 
-
 @pytest.fixture(scope="module")
 def tiny_model(tmp_path_factory) -> Path:
     import torch

@@ -9,7 +9,14 @@ from torch.utils.data import DataLoader
 
 from motioncraft.data.stats import Normalizer
 from motioncraft.data.store import MotionStore
-from motioncraft.data.windows import FixedWindows, TextMotionWindows, collate, crop_features, feature_frames
+from motioncraft.data.windows import (
+    FixedWindows,
+    ModalityWindows,
+    TextMotionWindows,
+    collate,
+    crop_features,
+    feature_frames,
+)
 from motioncraft.errors import ConfigError
 
 
@@ -71,6 +78,43 @@ def test_fixed_window_counts(tmp_path, seq_factory, write_dataset_dir, window, s
     starts = [ds[i]["start"] for i in range(len(ds))]
     assert starts == [k * stride for k in range(expected)]
     assert all(ds[i]["num_frames"] == window for i in range(len(ds)))
+
+
+
+class DanceLikeWindows(ModalityWindows):
+    modality = "speech"
+    default_window = 120
+    default_stride = 30
+
+
+def test_modality_windows_default_to_the_subclass_window_and_stride(tmp_path, seq_factory, write_dataset_dir):
+    seqs = seq_factory(2, lengths=[300, 50])
+    for s in seqs:
+        s["split"] = "train"
+    store = MotionStore.open(write_dataset_dir(tmp_path / "ds", seqs))
+    ds = DanceLikeWindows(store, "train", normalize=False)
+    plain = FixedWindows(store, "train", "speech", window=120, stride=30, normalize=False)
+    assert (ds.window, ds.stride, ds.modalities, len(ds)) == (120, 30, ("speech",), 7) and len(plain) == 7
+    assert [ds[i]["start"] for i in range(len(ds))] == [plain[i]["start"] for i in range(len(plain))]
+    assert ds[2]["cond"]["speech"].tolist() == plain[2]["cond"]["speech"].tolist()
+    ds = DanceLikeWindows(store, "train", 64, stride=64)
+    assert (ds.window, ds.stride, len(ds)) == (64, 64, 4)
+    with pytest.raises(ConfigError, match="window and stride must be positive"):
+        DanceLikeWindows(store, "train", stride=0)
+
+
+@pytest.mark.parametrize(
+    ("ref", "modality", "window", "stride"),
+    [
+        ("motioncraft_speech.dataset:SpeechWindows", "speech", 64, 64),
+        ("motioncraft_music.dataset:MusicWindows", "music", 120, 30),
+    ],
+)
+def test_shipped_adapters_use_the_paper_windows(ref, modality, window, stride):
+    module, _, name = ref.partition(":")
+    adapter = getattr(pytest.importorskip(module), name)
+    assert issubclass(adapter, ModalityWindows)
+    assert (adapter.modality, adapter.default_window, adapter.default_stride) == (modality, window, stride)
 
 
 @pytest.mark.parametrize("rate", [30.0, 60.0, 15.0])

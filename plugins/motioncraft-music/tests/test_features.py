@@ -5,10 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import librosa
-import motioncraft_music.features as music
 import numpy as np
 import pytest
 import soundfile as sf
+
+import motioncraft_music.features as music
+from motioncraft.audio import load_audio
+from motioncraft.errors import InputFileError
 from motioncraft_music.features import (
     BEAT,
     CHROMA,
@@ -21,9 +24,6 @@ from motioncraft_music.features import (
     beat_times,
     extract_features,
 )
-
-from motioncraft.audio import load_audio
-from motioncraft.errors import InputFileError
 
 DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
 SR = 22050

@@ -5,13 +5,13 @@ from __future__ import annotations
 import tracemalloc
 from pathlib import Path
 
-import motioncraft_speech.features as speech
 import numpy as np
 import pytest
 import soundfile as sf
-from motioncraft_speech.features import ENERGY, FEATURE_DIM, FEATURE_RATE, ONSET, extract_features
 
+import motioncraft_speech.features as speech
 from motioncraft.errors import InputFileError
+from motioncraft_speech.features import ENERGY, FEATURE_DIM, FEATURE_RATE, ONSET, extract_features
 
 DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
 

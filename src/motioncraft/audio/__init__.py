@@ -1,5 +1,6 @@
 """Audio input shared by the speech and music plugins: robust loading, resampling and chunked streaming."""
 
+from motioncraft.audio.analysis import analyze_in_chunks
 from motioncraft.audio.load import (
     DEFAULT_MAX_SECONDS,
     MIN_SECONDS,
@@ -20,6 +21,7 @@ __all__ = [
     "SILENCE_PEAK",
     "AudioInfo",
     "FrameChunk",
+    "analyze_in_chunks",
     "audio_duration",
     "audio_info",
     "audio_sha256",

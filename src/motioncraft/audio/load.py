@@ -232,8 +232,16 @@ def _decode(
     resampler = None if rate == target_sr else soxr.ResampleStream(rate, target_sr, channels, "float32", "HQ")
     peak, done = 0.0, 0
     for block in reader.blocks(max(1, int(block_seconds * rate))):
-        if not np.isfinite(block.sum()):  # NaN/inf propagate into the sum; samples are far below overflow
-            first = (done + int(np.flatnonzero(~np.isfinite(block).all(axis=1))[0])) / rate
+        with np.errstate(invalid="ignore", over="ignore"):
+            suspicious = not np.isfinite(block.sum())  # NaN/inf propagate into the sum (huge samples overflow it)
+        if suspicious:
+            bad = np.flatnonzero(~np.isfinite(block).all(axis=1))
+            if not len(bad):
+                raise InputFileError(
+                    f"has sample values too large to be audio (|x| up to {np.abs(block).max():.3g}; full scale is 1)",
+                    path=name,
+                )
+            first = (done + int(bad[0])) / rate
             raise InputFileError(f"contains NaN or infinite samples (first at {first:.3f} s)", path=name)
         done += len(block)
         if max_seconds is not None and done > max_seconds * rate:

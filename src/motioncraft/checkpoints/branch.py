@@ -23,19 +23,20 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
 
 from motioncraft import __version__
 from motioncraft.checkpoints.bundle import load_state_strict, state_fingerprint
+from motioncraft.checkpoints.files import FolderFormat, read_json_config, read_weights, write_folder
 from motioncraft.errors import ConfigError, InputFileError, OutputExistsError, PluginError
-from motioncraft.io.atomic import atomic_path, atomic_write_text
 from motioncraft.plugins.spec import PLUGIN_API_VERSION
 
 BRANCH_CONFIG = "branch.json"
 BRANCH_WEIGHTS = "branch.safetensors"
 FORMAT = "motioncraft.control_branch"
 FORMAT_VERSION = 1
+BRANCH_FOLDER = FolderFormat(
+    BRANCH_CONFIG, BRANCH_WEIGHTS, FORMAT, FORMAT_VERSION, noun="control branch", short="branch", kind="control branch"
+)
 
 _REQUIRED = (
     "modality",
@@ -94,35 +95,13 @@ def save_branch(
         text = json.dumps(meta, indent=2, sort_keys=True, allow_nan=False) + "\n"
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"branch settings are not plain JSON data ({exc})") from None
-    out_dir.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().cpu().contiguous() for k, v in branch.state_dict().items()}
-    with atomic_path(out_dir / BRANCH_WEIGHTS) as tmp:
-        save_file(state, str(tmp), metadata={"format": FORMAT, "modality": modality, "backbone_id": backbone_id})
-    # the config is written last: a folder without it is not a branch
-    atomic_write_text(out_dir / BRANCH_CONFIG, text)
-    return out_dir
+    return write_folder(out_dir, BRANCH_FOLDER, branch, text, {"modality": modality, "backbone_id": backbone_id})
 
 
 def read_branch_config(path: str | Path) -> tuple[Path, dict[str, Any]]:
     """``(branch folder, parsed branch.json)`` for a branch folder or its ``branch.json``."""
-    path = Path(path)
-    folder = path.parent if path.name == BRANCH_CONFIG else path
+    folder, config = read_json_config(path, BRANCH_FOLDER)
     config_path = folder / BRANCH_CONFIG
-    if not folder.exists():
-        raise InputFileError("control branch not found", path=folder)
-    if not config_path.is_file():
-        raise InputFileError(f"not a MotionCraft control branch folder (no {BRANCH_CONFIG})", path=folder)
-    try:
-        config = json.loads(config_path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputFileError(f"branch config is not valid JSON ({exc})", path=config_path) from None
-    if not isinstance(config, dict) or config.get("format") != FORMAT:
-        raise InputFileError(f"not a MotionCraft control branch config (format != {FORMAT!r})", path=config_path)
-    if config.get("format_version") != FORMAT_VERSION:
-        raise InputFileError(
-            f"branch format version {config.get('format_version')} is not supported (expected {FORMAT_VERSION})",
-            path=config_path,
-        )
     missing = [k for k in _REQUIRED if k not in config]
     if missing or not isinstance(config["plugin"], dict) or not isinstance(config["encoder"], dict):
         raise InputFileError(
@@ -201,13 +180,8 @@ def load_branch(
         )
     except ConfigError as exc:
         raise ConfigError(f"branch does not fit this backbone: {exc.reason}", path=config_path) from None
+    state = read_weights(folder, BRANCH_FOLDER)
     weights = folder / BRANCH_WEIGHTS
-    if not weights.is_file():
-        raise InputFileError(f"branch weights missing ({BRANCH_WEIGHTS})", path=folder)
-    try:
-        state = load_file(str(weights))
-    except (SafetensorError, OSError, ValueError) as exc:
-        raise InputFileError(f"cannot read weights ({exc})", path=weights) from None
     try:
         load_state_strict(branch, state, source=weights)
     except InputFileError as exc:

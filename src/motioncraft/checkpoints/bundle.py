@@ -13,18 +13,19 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
 from torch import nn
 
 from motioncraft import __version__
+from motioncraft.checkpoints.files import FolderFormat, read_json_config, read_weights, write_folder
 from motioncraft.errors import ConfigError, InputFileError
-from motioncraft.io.atomic import atomic_path, atomic_write_text
 
 BUNDLE_CONFIG = "config.json"
 BUNDLE_WEIGHTS = "model.safetensors"
 FORMAT = "motioncraft.text_to_motion"
 FORMAT_VERSION = 1
+MODEL_FOLDER = FolderFormat(
+    BUNDLE_CONFIG, BUNDLE_WEIGHTS, FORMAT, FORMAT_VERSION, noun="model", short="model", kind="text-to-motion model"
+)
 
 
 def state_fingerprint(module: nn.Module) -> str:
@@ -43,8 +44,6 @@ def save_model(model: nn.Module, out_dir: str | Path, *, extra: dict[str, Any] |
     for name in (BUNDLE_CONFIG, BUNDLE_WEIGHTS):
         if (out_dir / name).exists() and not overwrite:
             raise ConfigError("already holds a model (pass --overwrite to replace it)", path=out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
     config = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
@@ -53,34 +52,13 @@ def save_model(model: nn.Module, out_dir: str | Path, *, extra: dict[str, Any] |
         "backbone_id": state_fingerprint(model.backbone),
         **(extra or {}),
     }
-    with atomic_path(out_dir / BUNDLE_WEIGHTS) as tmp:
-        save_file(state, str(tmp), metadata={"format": FORMAT, "backbone_id": config["backbone_id"]})
-    # the config is written last: a folder without it is not a model
-    atomic_write_text(out_dir / BUNDLE_CONFIG, json.dumps(config, indent=2, sort_keys=True) + "\n")
-    return out_dir
+    text = json.dumps(config, indent=2, sort_keys=True) + "\n"
+    return write_folder(out_dir, MODEL_FOLDER, model, text, {"backbone_id": config["backbone_id"]})
 
 
 def read_bundle_config(path: str | Path) -> tuple[Path, dict[str, Any]]:
     """``(bundle folder, parsed config.json)`` for a bundle folder or its config file."""
-    path = Path(path)
-    folder = path.parent if path.name == BUNDLE_CONFIG else path
-    config_path = folder / BUNDLE_CONFIG
-    if not folder.exists():
-        raise InputFileError("model not found", path=folder)
-    if not config_path.is_file():
-        raise InputFileError(f"not a MotionCraft model folder (no {BUNDLE_CONFIG})", path=folder)
-    try:
-        config = json.loads(config_path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputFileError(f"model config is not valid JSON ({exc})", path=config_path) from None
-    if not isinstance(config, dict) or config.get("format") != FORMAT:
-        raise InputFileError(f"not a MotionCraft text-to-motion model config (format != {FORMAT!r})", path=config_path)
-    if config.get("format_version") != FORMAT_VERSION:
-        raise InputFileError(
-            f"model format version {config.get('format_version')} is not supported (expected {FORMAT_VERSION})",
-            path=config_path,
-        )
-    return folder, config
+    return read_json_config(path, MODEL_FOLDER)
 
 
 def load_model(path: str | Path, *, device: str | torch.device = "cpu"):
@@ -88,18 +66,12 @@ def load_model(path: str | Path, *, device: str | torch.device = "cpu"):
     from motioncraft.models.text_to_motion import TextToMotionModel
 
     folder, config = read_bundle_config(path)
-    weights = folder / BUNDLE_WEIGHTS
-    if not weights.is_file():
-        raise InputFileError(f"model weights missing ({BUNDLE_WEIGHTS})", path=folder)
+    state = read_weights(folder, MODEL_FOLDER)
     try:
         model = TextToMotionModel.from_config(config["model"])
     except (KeyError, TypeError) as exc:
         raise InputFileError(f"model config is incomplete ({exc})", path=folder / BUNDLE_CONFIG) from None
-    try:
-        state = load_file(str(weights))
-    except (SafetensorError, OSError, ValueError) as exc:
-        raise InputFileError(f"cannot read weights ({exc})", path=weights) from None
-    load_state_strict(model, state, source=weights)
+    load_state_strict(model, state, source=folder / BUNDLE_WEIGHTS)
     return model.to(device).eval()
 
 

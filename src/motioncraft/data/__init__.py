@@ -17,6 +17,7 @@ _LAZY = {
     "Normalizer": "motioncraft.data.stats",
     "TextMotionWindows": "motioncraft.data.windows",
     "FixedWindows": "motioncraft.data.windows",
+    "ModalityWindows": "motioncraft.data.windows",
     "collate": "motioncraft.data.windows",
     "MotionDataModule": "motioncraft.data.datamodule",
     "BUILDERS": "motioncraft.data.builders",
@@ -33,7 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.data.progress import progress_iter  # noqa: F401
     from motioncraft.data.stats import Normalizer, Stats  # noqa: F401
     from motioncraft.data.store import DatasetWriter, MotionStore, SequenceInfo  # noqa: F401
-    from motioncraft.data.windows import FixedWindows, TextMotionWindows, collate  # noqa: F401
+    from motioncraft.data.windows import FixedWindows, ModalityWindows, TextMotionWindows, collate  # noqa: F401
 
 
 def __getattr__(name: str) -> Any:

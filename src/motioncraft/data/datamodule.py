@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal
 
 import lightning as L
+import numpy as np
 import torch
-from torch.utils.data import ConcatDataset, DataLoader, Dataset
+from torch.utils.data import ConcatDataset, DataLoader, Dataset, Sampler
 
 from motioncraft.data.stats import Normalizer, Stats
 from motioncraft.data.store import SPLITS, MotionStore
@@ -31,6 +33,12 @@ class MotionDataModule(L.LightningDataModule):
     (``window``/``stride``, default 64/64 for speech and 120/30 for music) with the features of ``modality``
     (default speech / music). Batches are dicts, see :func:`motioncraft.data.windows.collate`. With several
     datasets the statistics of their union are used (exact; :meth:`Stats.combine`).
+
+    On one device the training order and every item's random crop depend only on ``seed`` and the epoch
+    (:class:`ResumableShuffle`), and checkpoints record how far into its epoch a run got
+    (:class:`ResumableLoader`), so a run resumed from a mid-epoch checkpoint sees exactly the batches an
+    uninterrupted run would have seen. Under DDP
+    Lightning's ``DistributedSampler`` orders the data (seeded by epoch; a mid-epoch resume restarts the epoch).
     """
 
     def __init__(
@@ -77,6 +85,7 @@ class MotionDataModule(L.LightningDataModule):
         self.stats: Stats | None = None
         self.normalizer: Normalizer | None = None
         self._datasets: dict[str, Dataset] = {}
+        self._train_sampler: ResumableShuffle | None = None
 
     def setup(self, stage: str | None = None) -> None:
         if self.stores:
@@ -137,7 +146,13 @@ class MotionDataModule(L.LightningDataModule):
         kwargs: dict[str, Any] = {}
         if self.num_workers > 0:
             kwargs["persistent_workers"] = self.persistent_workers
-        return DataLoader(
+        trainer = self.trainer
+        loader_class = DataLoader
+        if shuffle and (trainer is None or trainer.world_size == 1):
+            self._train_sampler = ResumableShuffle(len(ds), self.seed, self.batch_size, drop_last=self.drop_last)
+            ds, shuffle, kwargs["sampler"] = SeededItems(ds), False, self._train_sampler
+            loader_class = ResumableLoader
+        return loader_class(
             ds,
             batch_size=self.batch_size,
             shuffle=shuffle,
@@ -157,3 +172,90 @@ class MotionDataModule(L.LightningDataModule):
 
     def test_dataloader(self) -> DataLoader:
         return self._loader("test", shuffle=False)
+
+    # -- exact resume -------------------------------------------------------------------
+    def on_before_batch_transfer(self, batch: Any, dataloader_idx: int) -> Any:
+        # called once per batch the model trains on (not for batches Lightning merely prefetched)
+        trainer = self.trainer
+        if self._train_sampler is not None and trainer is not None and trainer.training:
+            self._train_sampler.batches_done += 1
+        return batch
+
+
+class ResumableLoader(DataLoader):
+    """A DataLoader over a :class:`ResumableShuffle` whose position Lightning keeps in checkpoints.
+
+    Lightning saves ``state_dict()`` with every checkpoint and hands it back to ``load_state_dict`` before
+    iterating again when a run is resumed.
+    """
+
+    def state_dict(self) -> dict[str, int]:
+        return {"epoch": self.sampler.epoch, "batches_done": self.sampler.batches_done}
+
+    def load_state_dict(self, state_dict: dict[str, int]) -> None:
+        self.sampler.resume(int(state_dict["epoch"]), int(state_dict["batches_done"]))
+
+
+class ResumableShuffle(Sampler[tuple[int, int]]):
+    """A training order that is a pure function of ``(seed, epoch)`` and can start mid-epoch.
+
+    Each epoch is a permutation drawn from a generator seeded by ``(seed, epoch)``; every index comes paired
+    with the seed its item draws its random crop and caption from (see :class:`SeededItems`), so an item does
+    not depend on the load order, the number of workers or an earlier interruption. Lightning calls
+    :meth:`set_epoch` at each epoch start; :meth:`resume` skips the batches a checkpointed run already took.
+    """
+
+    def __init__(self, size: int, seed: int, batch_size: int, *, drop_last: bool = False):
+        self.size, self.seed, self.batch_size = size, seed, batch_size
+        self.batches_per_epoch = size // batch_size if drop_last else -(-size // batch_size)
+        self.epoch = 0
+        #: batches of ``epoch`` the model has trained on (counted by :class:`MotionDataModule`)
+        self.batches_done = 0
+        self._skip = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        if epoch != self.epoch:
+            self.epoch, self.batches_done, self._skip = epoch, 0, 0
+
+    def resume(self, epoch: int, batches_done: int) -> None:
+        """Continue ``epoch`` after its first ``batches_done`` batches (the next epoch if none are left)."""
+        if batches_done >= self.batches_per_epoch:
+            epoch, batches_done = epoch + 1, 0
+        self.epoch, self.batches_done, self._skip = epoch, batches_done, batches_done
+
+    def __len__(self) -> int:
+        return self.size
+
+    def __iter__(self) -> Iterator[tuple[int, int]]:
+        skip, self._skip = self._skip * self.batch_size, 0
+        generator = torch.Generator().manual_seed(mix_seeds(self.seed, self.epoch))
+        order = torch.randperm(self.size, generator=generator)
+        item_seeds = torch.randint(0, 2**62, (self.size,), generator=generator)
+        yield from zip(order[skip:].tolist(), item_seeds[skip:].tolist(), strict=True)
+
+
+class SeededItems(Dataset):
+    """``dataset[(index, seed)]``: item ``index`` drawn with torch's CPU generator seeded by ``seed``.
+
+    The generator's previous state is restored afterwards, so loading data never perturbs the training RNG.
+    """
+
+    def __init__(self, dataset: Dataset):
+        self.dataset = dataset
+
+    def __len__(self) -> int:
+        return len(self.dataset)  # type: ignore[arg-type]
+
+    def __getitem__(self, key: tuple[int, int]) -> Any:
+        index, seed = key
+        state = torch.get_rng_state()
+        try:
+            torch.default_generator.manual_seed(seed)
+            return self.dataset[index]
+        finally:
+            torch.set_rng_state(state)
+
+
+def mix_seeds(*values: int) -> int:
+    """One well-mixed non-negative 63-bit seed from several integers."""
+    return int(np.random.SeedSequence([v & 0xFFFF_FFFF_FFFF_FFFF for v in values]).generate_state(1, np.uint64)[0] >> 1)

@@ -194,6 +194,8 @@ class DatasetWriter:
                 len(self._records),
                 self.partial_dir,
             )
+        else:  # nothing to resume: leave no empty DIR.partial behind
+            shutil.rmtree(self.partial_dir, ignore_errors=True)
 
     @property
     def path(self) -> Path:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -195,6 +195,36 @@ class FixedWindows(_Windows):
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         return self._item(self.sequences[int(self._seq_of[i])], int(self._start[i]), self.window)
+
+
+class ModalityWindows(FixedWindows):
+    """:class:`FixedWindows` of one modality, by default with that modality's window and stride.
+
+    The dataset adapter a plugin's spec names in ``dataset_ref`` subclasses it and sets the class attributes
+    ``modality``, ``default_window`` and ``default_stride``; ``window``/``stride`` left as None take them.
+    ``MotionDataModule(task=..., modality=...)`` cuts the same windows from the recipe's window settings.
+    """
+
+    modality: ClassVar[str]
+    default_window: ClassVar[int] = 64
+    default_stride: ClassVar[int] = 64
+
+    def __init__(
+        self,
+        store: MotionStore,
+        split: str,
+        window: int | None = None,
+        stride: int | None = None,
+        *,
+        train: bool | None = None,
+        normalizer: Normalizer | None = None,
+        normalize: bool = True,
+    ):
+        window = self.default_window if window is None else window
+        stride = self.default_stride if stride is None else stride
+        super().__init__(
+            store, split, self.modality, window, stride, train=train, normalizer=normalizer, normalize=normalize
+        )
 
 
 def collate(items: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

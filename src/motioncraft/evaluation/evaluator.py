@@ -30,14 +30,12 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
 from torch import Tensor, nn
 
 from motioncraft import __version__
 from motioncraft.checkpoints.bundle import BUNDLE_CONFIG, BUNDLE_WEIGHTS, load_state_strict, state_fingerprint
+from motioncraft.checkpoints.files import FolderFormat, read_json_config, read_weights, write_folder
 from motioncraft.errors import ConfigError, InputFileError, OutputExistsError
-from motioncraft.io.atomic import atomic_path, atomic_write_text
 from motioncraft.motion.layout import FRAME_DIM, PARTS, SLICES
 from motioncraft.text.backends import TextBackend, build_text_backend
 from motioncraft.text.encoder import TextEncoder
@@ -56,6 +54,9 @@ __all__ = [
 
 FORMAT = "motioncraft.evaluator"
 FORMAT_VERSION = 1
+EVALUATOR_FOLDER = FolderFormat(
+    BUNDLE_CONFIG, BUNDLE_WEIGHTS, FORMAT, FORMAT_VERSION, noun="evaluator", short="evaluator", kind="evaluator"
+)
 #: manifest keys that identify a built dataset's content (not when or where it was built)
 _MANIFEST_IDENTITY_KEYS = (
     "name",
@@ -355,8 +356,6 @@ def save_evaluator(
     for name in (BUNDLE_CONFIG, BUNDLE_WEIGHTS):
         if (out_dir / name).exists() and not overwrite:
             raise OutputExistsError("already holds an evaluator (pass --overwrite to replace it)", path=out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
     checksum = model.checksum
     config = {
         "format": FORMAT,
@@ -368,34 +367,13 @@ def save_evaluator(
         "checksum": checksum,
         **dict(extra or {}),
     }
-    with atomic_path(out_dir / BUNDLE_WEIGHTS) as tmp:
-        save_file(state, str(tmp), metadata={"format": FORMAT, "checksum": checksum})
-    # the config is written last: a folder without it is not an evaluator
-    atomic_write_text(out_dir / BUNDLE_CONFIG, json.dumps(config, indent=2, sort_keys=True) + "\n")
-    return out_dir
+    text = json.dumps(config, indent=2, sort_keys=True) + "\n"
+    return write_folder(out_dir, EVALUATOR_FOLDER, model, text, {"checksum": checksum})
 
 
 def read_evaluator_config(path: str | Path) -> tuple[Path, dict[str, Any]]:
     """``(folder, parsed config.json)`` of an evaluator folder (or its config file); format errors name the file."""
-    path = Path(path)
-    folder = path.parent if path.name == BUNDLE_CONFIG else path
-    config_path = folder / BUNDLE_CONFIG
-    if not folder.exists():
-        raise InputFileError("evaluator not found", path=folder)
-    if not config_path.is_file():
-        raise InputFileError(f"not a MotionCraft evaluator folder (no {BUNDLE_CONFIG})", path=folder)
-    try:
-        config = json.loads(config_path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputFileError(f"evaluator config is not valid JSON ({exc})", path=config_path) from None
-    if not isinstance(config, dict) or config.get("format") != FORMAT:
-        raise InputFileError(f"not a MotionCraft evaluator config (format != {FORMAT!r})", path=config_path)
-    if config.get("format_version") != FORMAT_VERSION:
-        raise InputFileError(
-            f"evaluator format version {config.get('format_version')} is not supported (expected {FORMAT_VERSION})",
-            path=config_path,
-        )
-    return folder, config
+    return read_json_config(path, EVALUATOR_FOLDER)
 
 
 def load_evaluator(
@@ -431,17 +409,12 @@ def load_evaluator(
                 f"{wanted.name!r} ({wanted.fingerprint}); use an evaluator trained on this dataset",
                 path=config_path,
             )
+    state = read_weights(folder, EVALUATOR_FOLDER)
     weights = folder / BUNDLE_WEIGHTS
-    if not weights.is_file():
-        raise InputFileError(f"evaluator weights missing ({BUNDLE_WEIGHTS})", path=folder)
     try:
         model = TextMotionEvaluator.from_config(config["model"], text_backend=text_backend)
     except (KeyError, TypeError) as exc:
         raise InputFileError(f"evaluator config is incomplete ({exc})", path=config_path) from None
-    try:
-        state = load_file(str(weights))
-    except (SafetensorError, OSError, ValueError) as exc:
-        raise InputFileError(f"cannot read weights ({exc})", path=weights) from None
     load_state_strict(model, state, source=weights)
     if config.get("checksum") != model.checksum:
         raise InputFileError(

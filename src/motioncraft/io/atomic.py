@@ -7,12 +7,28 @@ behind, never a half-written one that later loads.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 from motioncraft.errors import MotionCraftError, OutputExistsError
+
+#: errno values that mean "no room left" (a full disk or an exhausted quota)
+_DISK_FULL = frozenset({errno.ENOSPC, errno.EDQUOT})
+
+
+class OutputWriteError(MotionCraftError, OSError):
+    """An output could not be written (disk full, permission denied, read-only file system, ...).
+
+    A :class:`MotionCraftError` (one line, exit code 2 in the CLI) that is also an ``OSError`` carrying the
+    original ``errno``, so code that tolerates failed writes with ``except OSError`` keeps working.
+    """
+
+    def __init__(self, message: str, *, path: str | Path | None = None, errno_: int | None = None):
+        super().__init__(message, path=path)
+        self.errno = errno_
 
 
 def ensure_writable(path: str | Path, *, overwrite: bool = False) -> Path:
@@ -31,25 +47,38 @@ def atomic_path(path: str | Path, *, overwrite: bool = True) -> Iterator[Path]:
     extension (numpy, imageio, safetensors) behave the same.
     """
     path = ensure_writable(path, overwrite=overwrite)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".partial{path.suffix}", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".partial{path.suffix}", dir=path.parent)
+    except OSError as exc:
+        raise write_error(exc, path) from exc
     os.close(fd)
     tmp = Path(tmp_name)
     try:
         yield tmp
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)
+        # other OSErrors of the block may concern its inputs, so only "no space left" is worded here
+        if isinstance(exc, OSError) and not isinstance(exc, MotionCraftError) and exc.errno in _DISK_FULL:
+            raise write_error(exc, path) from exc
+        raise
+    try:
         if tmp.exists():  # mkstemp makes 0600 files; give the result the usual permissions
             os.chmod(tmp, 0o666 & ~_umask())
         _fsync_file(tmp)
         os.replace(tmp, path)
-        _fsync_dir(path.parent)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
-        if exc.errno == 28:  # ENOSPC
-            raise MotionCraftError("disk full while writing; the previous file is unchanged", path=path) from exc
-        raise
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+        raise write_error(exc, path) from exc
+    _fsync_dir(path.parent)
+
+
+def write_error(exc: OSError, path: str | Path) -> OutputWriteError:
+    """The one-line :class:`OutputWriteError` for a failed write of ``path``."""
+    kept = "; the previous file is unchanged" if Path(path).exists() else ""
+    if exc.errno in _DISK_FULL:
+        return OutputWriteError(f"disk full while writing{kept}", path=path, errno_=exc.errno)
+    return OutputWriteError(f"cannot be written ({exc.strerror or exc}){kept}", path=path, errno_=exc.errno)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes, *, overwrite: bool = True) -> Path:

@@ -86,19 +86,31 @@ def prepare_audio(audio: AudioInput, seconds: float, *, sample_rate: int = AUDIO
     """Mono float32 samples at ``sample_rate``, trimmed or zero-padded to ``seconds`` exactly.
 
     ``audio`` is a file path (any format :func:`~motioncraft.audio.load_audio` reads) or ``(samples, rate)``.
-    Problems raise :class:`InputFileError` naming the file.
+    Only the first ``seconds`` of a file are decoded, so memory and time follow the clip, not the file (a
+    2-hour recording behind a 10-second motion costs 10 seconds of audio). Problems raise
+    :class:`InputFileError` naming the file.
     """
-    from motioncraft.audio import load_audio
+    from motioncraft.audio import iter_audio, load_audio
 
+    n = round(seconds * sample_rate)
+    out = np.zeros(n, dtype=np.float32)
     if isinstance(audio, tuple):
         if len(audio) != 2:
             raise ConfigError("audio must be a path or a (samples, sample_rate) pair")
         samples, _ = load_audio(np.asarray(audio[0]), sample_rate=audio[1], target_sr=sample_rate, max_seconds=None)
-    else:
-        samples, _ = load_audio(Path(audio), target_sr=sample_rate, max_seconds=None)
-    n = round(seconds * sample_rate)
-    out = np.zeros(n, dtype=np.float32)
-    out[: min(n, len(samples))] = samples[:n]
+        out[: min(n, len(samples))] = samples[:n]
+        return out
+    blocks = iter_audio(Path(audio), target_sr=sample_rate, max_seconds=None)
+    filled = 0
+    try:
+        for block in blocks:
+            take = min(len(block), n - filled)
+            out[filled : filled + take] = block[:take]
+            filled += take
+            if filled >= n:
+                break
+    finally:
+        blocks.close()
     return out
 
 

@@ -43,7 +43,8 @@ from motioncraft.errors import ConfigError
 from motioncraft.models.control_branch import ControlBranch
 from motioncraft.models.controlled import ControlledModel
 from motioncraft.motion.layout import FRAME_DIM
-from motioncraft.training.text_to_motion import NonFiniteLossError, cosine_with_warmup
+from motioncraft.training.diffusion import DiffusionTraining
+from motioncraft.training.text_to_motion import SeededSteps
 
 Unfreeze = Literal["none", "local", "full"]
 TextGuidanceTraining = Literal["independent", "joint", "never"]
@@ -66,7 +67,7 @@ _BASE_PREFIX = "model.base."
 _BACKBONE_ID_KEY = "motioncraft_backbone_id"
 
 
-class ControlTraining(L.LightningModule):
+class ControlTraining(SeededSteps, DiffusionTraining):
     """Stage-2 training of one control branch (see the module docstring).
 
     Args:
@@ -237,43 +238,6 @@ class ControlTraining(L.LightningModule):
         if self.hparams.unfreeze != "none":
             aux = aux + self.model.base.backbone.aux_loss.to(aux.device)
         return {"loss": mse + self.hparams.aux_loss_weight * aux, "mse": mse, "aux": aux}
-
-    def training_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
-        out = self.diffusion_loss(batch)
-        if not torch.isfinite(out["loss"]):
-            raise NonFiniteLossError(
-                f"non-finite training loss {out['loss'].item()} at global step {self.global_step} "
-                f"(batch {batch_idx}, ids {list(batch.get('id', []))[:4]}); training stopped, "
-                "the last saved checkpoint is intact"
-            )
-        b = batch["motion"].shape[0]
-        self.log("train/loss", out["loss"], prog_bar=True, batch_size=b)
-        self.log("train/mse", out["mse"], batch_size=b)
-        if out["aux"].requires_grad or out["aux"].item() != 0:
-            self.log("train/moe_aux", out["aux"], batch_size=b)
-        return out["loss"]
-
-    def _eval_step(self, batch: dict[str, Any], batch_idx: int, prefix: str) -> Tensor:
-        generator = torch.Generator(device=batch["motion"].device).manual_seed(1234 + batch_idx)
-        out = self.diffusion_loss(batch, generator=generator)
-        self.log(f"{prefix}/loss", out["loss"], prog_bar=True, batch_size=batch["motion"].shape[0], sync_dist=True)
-        return out["loss"]
-
-    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
-        return self._eval_step(batch, batch_idx, "val")
-
-    def test_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
-        return self._eval_step(batch, batch_idx, "test")
-
-    # -- optimisation ---------------------------------------------------------------------
-    def configure_optimizers(self) -> dict[str, Any]:
-        params = [p for p in self.parameters() if p.requires_grad]
-        optimizer = torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
-        total = max(1, int(self.trainer.estimated_stepping_batches))
-        scheduler = torch.optim.lr_scheduler.LambdaLR(
-            optimizer, cosine_with_warmup(total, self.hparams.warmup_steps, self.hparams.min_lr / self.hparams.lr)
-        )
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
 
     # -- checkpoints -----------------------------------------------------------------------
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:

@@ -2,24 +2,42 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
-import lightning as L
 import torch
 from torch import Tensor
 
+from motioncraft.data.datamodule import mix_seeds
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
-from motioncraft.errors import ConfigError, MotionCraftError
+from motioncraft.errors import ConfigError
 from motioncraft.models.config import BackboneConfig
 from motioncraft.models.text_to_motion import TextToMotionModel
+from motioncraft.training.diffusion import DiffusionTraining, NonFiniteLossError  # noqa: F401 - re-exported
+from motioncraft.training.optim import cosine_with_warmup  # noqa: F401 - re-exported
 
 
-class NonFiniteLossError(MotionCraftError):
-    """Training produced a NaN/inf loss; raised after the last good checkpoint was kept."""
+class SeededSteps:
+    """LightningModule mixin: seed torch's RNGs before each training step from (run seed, epoch, batch, rank).
+
+    A step's timesteps, noise, condition dropout and dropout masks then depend only on where the step is in
+    the run, not on what ran before it in this process, so a run resumed from a checkpoint continues exactly
+    as the uninterrupted run would (ranks draw different noise). The run seed is torch's initial seed when
+    fit starts, i.e. what ``seed_everything`` set.
+    """
+
+    _run_seed: int = 0
+
+    def on_fit_start(self) -> None:
+        self._run_seed = torch.initial_seed()
+        super().on_fit_start()  # type: ignore[misc]
+
+    def on_train_batch_start(self, batch: Any, batch_idx: int) -> int | None:
+        epoch, rank = self.current_epoch, self.global_rank  # type: ignore[attr-defined]
+        torch.manual_seed(mix_seeds(self._run_seed, epoch, batch_idx, rank))
+        return super().on_train_batch_start(batch, batch_idx)  # type: ignore[misc]
 
 
-class TextToMotion(L.LightningModule):
+class TextToMotion(SeededSteps, DiffusionTraining):
     """x0-prediction diffusion training of :class:`TextToMotionModel` on text–motion pairs.
 
     Every constructor argument is a plain value so recipes set them directly. ``size`` picks a named
@@ -94,44 +112,6 @@ class TextToMotion(L.LightningModule):
         aux = self.model.backbone.aux_loss
         return {"loss": mse + self.hparams.aux_loss_weight * aux, "mse": mse, "aux": aux}
 
-    def training_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
-        out = self.diffusion_loss(batch)
-        if not torch.isfinite(out["loss"]):
-            raise NonFiniteLossError(
-                f"non-finite training loss {out['loss'].item()} at global step {self.global_step} "
-                f"(batch {batch_idx}, ids {list(batch.get('id', []))[:4]}); training stopped, "
-                "the last saved checkpoint is intact"
-            )
-        b = batch["motion"].shape[0]
-        self.log("train/loss", out["loss"], prog_bar=True, batch_size=b)
-        self.log("train/mse", out["mse"], batch_size=b)
-        if out["aux"].requires_grad or out["aux"].item() != 0:
-            self.log("train/moe_aux", out["aux"], batch_size=b)
-        return out["loss"]
-
-    def _eval_step(self, batch: dict[str, Any], batch_idx: int, prefix: str) -> Tensor:
-        # fixed noise per batch so validation curves compare like with like
-        generator = torch.Generator(device=batch["motion"].device).manual_seed(1234 + batch_idx)
-        out = self.diffusion_loss(batch, generator=generator)
-        self.log(f"{prefix}/loss", out["loss"], prog_bar=True, batch_size=batch["motion"].shape[0], sync_dist=True)
-        return out["loss"]
-
-    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
-        return self._eval_step(batch, batch_idx, "val")
-
-    def test_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
-        return self._eval_step(batch, batch_idx, "test")
-
-    # -- optimisation -------------------------------------------------------------------
-    def configure_optimizers(self) -> dict[str, Any]:
-        params = [p for p in self.parameters() if p.requires_grad]
-        optimizer = torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
-        total = max(1, int(self.trainer.estimated_stepping_batches))
-        scheduler = torch.optim.lr_scheduler.LambdaLR(
-            optimizer, cosine_with_warmup(total, self.hparams.warmup_steps, self.hparams.min_lr / self.hparams.lr)
-        )
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
-
     # -- checkpoints --------------------------------------------------------------------
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         saved = checkpoint.get("hyper_parameters", {})
@@ -144,16 +124,3 @@ class TextToMotion(L.LightningModule):
         if diffs:
             raise ConfigError("checkpoint was trained with another model size or layout: " + ", ".join(diffs))
         self._stats_installed = True  # the checkpoint carries the statistics it was trained with
-
-
-def cosine_with_warmup(total_steps: int, warmup_steps: int, final_ratio: float):
-    """LR multiplier: linear warm-up to 1, then cosine decay to ``final_ratio`` at ``total_steps``."""
-
-    def factor(step: int) -> float:
-        if warmup_steps > 0 and step < warmup_steps:
-            return (step + 1) / warmup_steps
-        span = max(1, total_steps - warmup_steps)
-        progress = min(1.0, (step - warmup_steps) / span)
-        return final_ratio + (1.0 - final_ratio) * 0.5 * (1.0 + math.cos(math.pi * progress))
-
-    return factor

@@ -34,7 +34,8 @@ from dataclasses import dataclass
 import librosa
 import numpy as np
 
-from motioncraft.audio.load import DEFAULT_MAX_SECONDS, AudioSource, iter_frame_chunks
+from motioncraft.audio.analysis import analyze_in_chunks
+from motioncraft.audio.load import DEFAULT_MAX_SECONDS, AudioSource
 
 #: values per feature frame
 FEATURE_DIM = 35
@@ -90,20 +91,11 @@ def analyze(
     ``source`` and ``sample_rate`` are as in :func:`motioncraft.audio.load_audio`; any bad input raises
     :class:`~motioncraft.errors.InputFileError`.
     """
-    pieces: list[np.ndarray] = []
-    chunks = iter_frame_chunks(
-        source,
-        sample_rate,
-        target_sr=SAMPLE_RATE,
-        hop_length=HOP_LENGTH,
-        context_frames=_CONTEXT_FRAMES,
-        chunk_frames=_CHUNK_FRAMES,
-        max_seconds=max_seconds,
+    envelope, mfcc, chroma = analyze_in_chunks(
+        source, sample_rate, _frame_features, target_sr=SAMPLE_RATE, hop_length=HOP_LENGTH,
+        context_frames=_CONTEXT_FRAMES, chunk_frames=_CHUNK_FRAMES, max_seconds=max_seconds
     )
-    for chunk in chunks:
-        pieces.append(_frame_features(chunk.samples)[:, _CONTEXT_FRAMES : _CONTEXT_FRAMES + chunk.num_frames])
-    spectral = np.concatenate(pieces, axis=1)  # (33, T): envelope, MFCC, chroma
-    envelope = spectral[0]
+    envelope = envelope[0]
     envelope[:_START_FRAMES] = 0.0
     onsets = librosa.onset.onset_detect(onset_envelope=envelope, sr=SAMPLE_RATE, hop_length=HOP_LENGTH)
     tempo = _tempo(envelope)
@@ -111,7 +103,7 @@ def analyze(
         onset_envelope=envelope, sr=SAMPLE_RATE, hop_length=HOP_LENGTH, bpm=tempo, tightness=_TIGHTNESS
     )
     features = np.zeros((envelope.shape[0], FEATURE_DIM), dtype=np.float32)
-    features[:, : BEAT - 1] = spectral.T
+    features[:, ENVELOPE], features[:, MFCC], features[:, CHROMA] = envelope[:, None], mfcc.T, chroma.T
     features[onsets, ONSET_PEAK] = 1.0
     features[beats, BEAT] = 1.0
     return MusicAnalysis(features, tempo, np.asarray(beats, dtype=np.int64), np.asarray(onsets, dtype=np.int64))
@@ -134,8 +126,9 @@ def beat_times(source: AudioSource, sample_rate: int | None = None) -> np.ndarra
     return analyze(source, sample_rate).beat_times
 
 
-def _frame_features(samples: np.ndarray) -> np.ndarray:
-    """``(33, frames)``: onset envelope, MFCC and chroma CENS of every centred frame of ``samples``."""
+def _frame_features(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Onset envelope ``(1, frames)``, MFCC ``(20, frames)`` and chroma CENS ``(12, frames)`` of every centred
+    frame of ``samples``."""
     mel = librosa.feature.melspectrogram(
         y=samples, sr=SAMPLE_RATE, n_fft=N_FFT, hop_length=HOP_LENGTH, n_mels=N_MELS, center=True
     )
@@ -146,7 +139,7 @@ def _frame_features(samples: np.ndarray) -> np.ndarray:
     mfcc = librosa.feature.mfcc(S=log_mel, n_mfcc=N_MFCC)
     chroma = librosa.feature.chroma_cens(y=samples, sr=SAMPLE_RATE, hop_length=HOP_LENGTH, tuning=0.0)
     frames = min(log_mel.shape[1], chroma.shape[1])
-    return np.concatenate([envelope[:, :frames], mfcc[:, :frames], chroma[:, :frames]], axis=0)
+    return envelope[:, :frames], mfcc[:, :frames], chroma[:, :frames]
 
 
 def _tempo(envelope: np.ndarray) -> float:

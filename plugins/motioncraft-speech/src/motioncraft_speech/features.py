@@ -30,7 +30,8 @@ from __future__ import annotations
 import librosa
 import numpy as np
 
-from motioncraft.audio.load import DEFAULT_MAX_SECONDS, AudioSource, iter_frame_chunks
+from motioncraft.audio.analysis import analyze_in_chunks
+from motioncraft.audio.load import DEFAULT_MAX_SECONDS, AudioSource
 
 #: channels per feature frame: ``[energy, onset]``
 FEATURE_DIM = 2
@@ -62,22 +63,10 @@ def extract_features(
     ``source`` and ``sample_rate`` are as in :func:`motioncraft.audio.load_audio`; any bad input raises
     :class:`~motioncraft.errors.InputFileError`.
     """
-    energy_db, onset = [], []
-    chunks = iter_frame_chunks(
-        source,
-        sample_rate,
-        target_sr=SAMPLE_RATE,
-        hop_length=HOP_LENGTH,
-        context_frames=_CONTEXT_FRAMES,
-        chunk_frames=_CHUNK_FRAMES,
-        max_seconds=max_seconds,
+    e, o = analyze_in_chunks(
+        source, sample_rate, _frame_features, target_sr=SAMPLE_RATE, hop_length=HOP_LENGTH,
+        context_frames=_CONTEXT_FRAMES, chunk_frames=_CHUNK_FRAMES, max_seconds=max_seconds
     )
-    for chunk in chunks:
-        keep = slice(_CONTEXT_FRAMES, _CONTEXT_FRAMES + chunk.num_frames)
-        e, o = _frame_features(chunk.samples)
-        energy_db.append(e[keep])
-        onset.append(o[keep])
-    e, o = np.concatenate(energy_db), np.concatenate(onset)
     o[:_START_FRAMES] = 0.0
     loud = np.percentile(e, _LOUD_PERCENTILE)
     relative = np.maximum(e - loud, _FLOOR_DB) / _ENERGY_UNIT_DB
