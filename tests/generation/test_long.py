@@ -59,6 +59,7 @@ def _velocity_jumps(data: torch.Tensor) -> np.ndarray:
     return (velocity[1:] - velocity[:-1]).norm(dim=-1).mean(-1).numpy()
 
 
+@pytest.mark.slow  # trains a small model for 300 steps first (minutes on a 2-core CPU)
 def test_window_seams_are_no_rougher_than_window_interiors(smooth_model):
     pipe = MotionCraft.load(smooth_model, device="cpu")
     seconds, window, overlap = 8.0, 64, 16
@@ -98,6 +99,7 @@ _PEAK = textwrap.dedent(
 )
 
 
+@pytest.mark.slow  # two fresh processes generating 20 s and 180 s
 def test_peak_memory_does_not_grow_with_length(model_dir):
     def growth(seconds: float) -> int:
         out = subprocess.run([sys.executable, "-c", _PEAK, str(model_dir), str(seconds)],
