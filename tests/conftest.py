@@ -86,3 +86,14 @@ def branch_dirs(model_dir, tmp_path_factory) -> dict[str, Path]:
         )
         out[name] = folder
     return out
+
+
+# -- hypothesis: deterministic examples in CI, so a green run on a commit stays green --------------
+try:
+    from hypothesis import settings as _hypothesis_settings
+
+    _hypothesis_settings.register_profile("ci", derandomize=True, deadline=None)
+    if os.environ.get("CI"):
+        _hypothesis_settings.load_profile("ci")
+except ImportError:  # pragma: no cover - hypothesis is a dev dependency
+    pass

@@ -25,6 +25,7 @@ are opened with ``allow_pickle=False`` only.
 from __future__ import annotations
 
 import json
+import tokenize
 import zipfile
 import zlib
 from collections.abc import Callable, Mapping
@@ -176,8 +177,11 @@ class _NpzReader:
             if "pickle" in str(exc).lower() or "object" in str(exc).lower():
                 raise self.fail(f"key {key!r} contains a pickled object array; refusing to unpickle") from None
             raise self.fail(f"key {key!r} is corrupt ({exc})") from None
-        except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as exc:
+        except (zipfile.BadZipFile, zlib.error, EOFError, OSError, MemoryError) as exc:
             raise self.fail(f"is truncated or corrupt: key {key!r} cannot be read ({exc})") from None
+        except (SyntaxError, tokenize.TokenError):
+            # numpy parses each .npy header with tokenize/ast; a damaged header fails there
+            raise self.fail(f"is corrupt: the header of key {key!r} is not a valid .npy header") from None
 
     def numeric(self, key: str) -> np.ndarray:
         arr = self.get(key)
