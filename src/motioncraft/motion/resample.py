@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 
-import roma
 import torch
 
 from motioncraft.motion.layout import FRAME_DIM, ROTATION_SLICES, SLICES
@@ -63,24 +62,14 @@ def resample_motion(data: torch.Tensor, src_fps: float, dst_fps: float) -> torch
     rot = torch.tensor(_ROT_DIMS, device=data.device)
     r0 = x0[..., rot].unflatten(-1, (-1, 3))
     r1 = x1[..., rot].unflatten(-1, (-1, 3))
-    out[..., rot] = _slerp_rotvec(r0, r1, w[:, None]).flatten(-2)
+    # imported here: roma pulls in torch._dynamo (~1 s), which `import motioncraft.motion` should not pay
+    from motioncraft.geometry.rotations import slerp_axis_angle
+
+    out[..., rot] = slerp_axis_angle(r0, r1, w[:, None]).flatten(-2)
 
     out = out.to(data.dtype)
     exact = (w == 0)[:, None]
     return torch.where(exact, data.index_select(-2, i0), out)
-
-
-def _slerp_rotvec(r0: torch.Tensor, r1: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """Element-wise shortest-arc slerp of rotation vectors ``(..., J, 3)`` with weights ``(..., 1)``.
-
-    ``roma.rotvec_slerp`` takes one step vector for the whole batch (an outer product); here every
-    output frame has its own weight, so slerp is written as ``q0 * exp(w * log(q0^-1 q1))``.
-    """
-    q0 = roma.rotvec_to_unitquat(r0)
-    q1 = roma.rotvec_to_unitquat(r1)
-    rel = roma.unitquat_to_rotvec(roma.quat_product(roma.quat_conjugation(q0), q1), shortest_arc=True)
-    step = roma.rotvec_to_unitquat(rel * w[..., None])
-    return roma.unitquat_to_rotvec(roma.quat_product(q0, step), shortest_arc=True)
 
 
 def _as_fps(name: str, value: float) -> float:
