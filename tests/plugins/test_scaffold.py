@@ -214,7 +214,6 @@ def installed(tmp_path):
         run([sys.executable, "-m", "pip", "uninstall", "-y", "-q", DIST], tmp_path)
 
 
-@pytest.mark.slow
 def test_installed_package_is_listed_passes_its_own_tests_and_trains_a_branch(installed, tmp_path, model_dir):
     cli = [sys.executable, "-m", "motioncraft.cli.main"]
     listed = run([*cli, "plugins", "list", "--json"], tmp_path)
