@@ -203,7 +203,8 @@ def installed(tmp_path):
     """The scaffolded package, pip-installed editable into this environment and uninstalled afterwards."""
     folder = create_plugin(NAME, tmp_path / "pkgs", feature_dim=DIM, feature_rate=RATE)
     # without hatchling here pip builds in an isolated environment, which needs hatchling from the index
-    isolation = ["--no-build-isolation"] if importlib.util.find_spec("hatchling") else []
+    offline_build = all(importlib.util.find_spec(m) for m in ("hatchling", "editables"))
+    isolation = ["--no-build-isolation"] if offline_build else []
     try:
         pip = run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", *isolation, "-e", str(folder)], tmp_path)
         if pip.returncode and not isolation and "hatchling" in pip.stderr:
