@@ -177,6 +177,21 @@ def test_two_rows_train_score_tabulate_and_resume(ablation_data, tmp_path):
         log=logs.append,
     )
     assert sum("reusing" in line for line in logs) == 1
+    # overrides change what is trained: the row is retrained, and the table shows the trained size
+    logs.clear()
+    changed = run_ablation(
+        rows[:1],
+        data=ablation_data["data"],
+        evaluator=ablation_data["evaluator"],
+        out_dir=out,
+        settings=EvalSettings(repeats=1, steps=1),
+        max_steps=2,
+        overrides=["model.backbone.num_layers=2"],
+        log=logs.append,
+    )
+    assert not any("reusing the model" in line for line in logs)
+    assert changed["rows"][0]["num_layers"] == 2 and full["num_layers"] == 1
+    assert "# overrides: model.backbone.num_layers=2" in (out / "full" / "recipe.yaml").read_text()
 
 
 def test_only_text_to_motion_rows_are_scored(ablation_data, tmp_path):
@@ -198,6 +213,8 @@ def test_ablate_cli_lists_rows_and_needs_its_folders(capsys):
     assert "static-off" in listing and "large        large (16, 128), static on, dynamic on" in listing
     with pytest.raises(ConfigError, match="--data, --evaluator, --out"):
         main([])
+    with pytest.raises(ConfigError, match="overrides must be KEY=VALUE, got 'model.lr'"):
+        main(["--data", "d", "--evaluator", "e", "--out", "o", "model.lr"])
 
 
 @pytest.mark.slow

@@ -37,6 +37,13 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"comma-separated row names, recipe .yaml files or 'all' (default {','.join(DEFAULT_ROWS)})",
     )
     parser.add_argument("--max-steps", type=int, default=None, help="training steps of every row (default: recipe's)")
+    parser.add_argument(
+        "overrides",
+        nargs="*",
+        metavar="KEY=VALUE",
+        help="recipe overrides applied to every row, as for 'motioncraft fit' "
+        "(e.g. model.backbone.num_layers=2 data.max_frames=120)",
+    )
     add_protocol_arguments(parser, overwrite_help="retrain and re-score every row, even finished ones")
     return parser
 
@@ -62,6 +69,9 @@ def main(argv: list[str]) -> int:
         parser.error(f"the following arguments are required: {', '.join(missing)}")
     if args.max_steps is not None and args.max_steps < 1:
         parser.error(f"--max-steps must be positive, got {args.max_steps}")
+    bad = [token for token in args.overrides if "=" not in token or token.startswith(("-", "="))]
+    if bad:
+        parser.error(f"overrides must be KEY=VALUE, got {bad[0]!r}")
     settings = settings_from_args(args, task="t2m")
     rows = resolve_rows(args.rows)
 
@@ -75,6 +85,7 @@ def main(argv: list[str]) -> int:
         out_dir=args.out,
         settings=settings,
         max_steps=args.max_steps,
+        overrides=args.overrides,
         overwrite=args.overwrite,
         device=args.device,
         progress=bar,

@@ -161,6 +161,13 @@ def _model_steps(model_dir: Path) -> int | None:
         return None
 
 
+def _read_text(path: Path) -> str | None:
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
 def train_row(
     row: AblationRow,
     *,
@@ -182,16 +189,19 @@ def train_row(
     run_dir = Path(run_dir).resolve()
     steps = int(max_steps or row.max_steps)
     model_dir = run_dir / "model"
-    if not overwrite and _model_steps(model_dir) == steps:
-        log(f"{row.name}: reusing the model in {model_dir} ({steps} steps)")
-        return model_dir, False
     recipe = read_yaml_mapping(row.recipe)
     old_root = str((recipe.get("trainer") or {}).get("default_root_dir") or "")
     if old_root:
         recipe = rebase_paths(recipe, old_root, str(run_dir))
     copy = run_dir / "recipe.yaml"
     header = f"# Ablation row {row.name!r} from {row.recipe} (log and checkpoint folders moved under {run_dir})\n"
-    atomic_write_text(copy, header + yaml.safe_dump(recipe, sort_keys=False))
+    # the overrides are part of what was trained: a model trained with others is not reused
+    header += f"# overrides: {' '.join(overrides) if overrides else '(none)'}\n"
+    text = header + yaml.safe_dump(recipe, sort_keys=False)
+    if not overwrite and _model_steps(model_dir) == steps and _read_text(copy) == text:
+        log(f"{row.name}: reusing the model in {model_dir} ({steps} steps)")
+        return model_dir, False
+    atomic_write_text(copy, text)
     args = [
         "--recipe",
         str(copy),
@@ -288,15 +298,16 @@ def _record(
     row: AblationRow, pipeline: Any, model_dir: Path, results: Mapping[str, Any], results_path: Path
 ) -> dict[str, Any]:
     generated = next(r for r in results["rows"] if r["kind"] == "generated")
+    config = pipeline.model.backbone.config  # what was trained, overrides included
     return {
         "name": row.name,
         "recipe": str(row.recipe),
         "description": row.description,
         "size": row.size,
-        "num_layers": row.num_layers,
-        "part_dim": row.part_dim,
-        "static_graph": row.static_graph,
-        "dynamic_graph": row.dynamic_graph,
+        "num_layers": config.num_layers,
+        "part_dim": config.part_dim,
+        "static_graph": config.static_graph,
+        "dynamic_graph": config.dynamic_graph,
         #: every parameter, the frozen text tower included (as the paper counts)
         "parameters": int(sum(p.numel() for p in pipeline.model.parameters())),
         "global_step": _model_steps(model_dir),

@@ -42,11 +42,10 @@ from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
-import roma
 import torch
 
 from motioncraft.errors import ConfigError, InputFileError, MotionCraftError
-from motioncraft.geometry.rotations import axis_angle_to_matrix, quaternion_to_matrix
+from motioncraft.geometry.rotations import axis_angle_to_matrix, quaternion_to_matrix, roma
 from motioncraft.io.atomic import atomic_path
 from motioncraft.motion.layout import SLICES
 from motioncraft.motion.motion import Motion

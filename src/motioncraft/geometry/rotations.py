@@ -31,13 +31,25 @@ stable (see the tests). At exactly pi the axis sign is arbitrary (both describe 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Literal, get_args
+from typing import Any, Literal, get_args
 
-import roma
 import torch
 from torch import Tensor
 
 from motioncraft.errors import ConfigError
+
+
+class _LazyRoma:
+    """``roma``, imported on first use: it imports ``torch._dynamo`` (≈ 1.3 s on a 2-core CPU), which
+    commands that only need the module's functions defined (``generate`` writing npz) should not pay."""
+
+    def __getattr__(self, name: str) -> Any:
+        import roma as module
+
+        return getattr(module, name)
+
+
+roma = _LazyRoma()
 
 Rot6D = Literal["columns", "rows"]
 ROT6D_CONVENTIONS: tuple[str, ...] = get_args(Rot6D)
