@@ -6,10 +6,13 @@ Without ``--model`` a Tiny model (4 layers, 12x64, MiniLM text stack; untrained 
 cost as trained ones) is written to a temporary folder. Prints:
 
 * the wall time of the cold command (a new process: imports, model load, text encoding, sampling,
-  npz export), best of ``--repeats``;
+  npz export), best of ``--repeats``, with ``--steps`` and with a fifth of them (the fastest option);
 * an in-process breakdown: ``import motioncraft`` and ``motioncraft --help``, model load, text
   encoding, sampling, export;
-* the sampling time with the documented speed options: fewer steps, bf16 autocast, torch.compile.
+* the sampling time with the documented speed options: fewer steps, ``precision="bf16"``, torch.compile.
+
+The quality cost of the options is measured with ``motioncraft eval --steps N`` / ``--precision bf16``
+(``benchmarks/RESULTS.md``).
 """
 
 from __future__ import annotations
@@ -74,6 +77,9 @@ def main() -> None:
         gen = [*exe, "generate", "--model", str(model), "--text", prompt, "--seconds", str(args.seconds),
                "--steps", str(args.steps), "--format", "npz", "--no-progress", "--overwrite", "--out", str(out)]
         t_cold = cold_command(gen, args.repeats)
+        fast_steps = max(1, args.steps // 5)
+        fast = [*gen[: gen.index("--steps") + 1], str(fast_steps), *gen[gen.index("--steps") + 2 :]]
+        t_cold_fast = cold_command(fast, args.repeats)
 
         import torch
 
@@ -94,6 +100,7 @@ def main() -> None:
             ("python -c 'import motioncraft' (cold process)", t_import),
             ("motioncraft --help (cold process)", t_help),
             (f"motioncraft generate {args.seconds:g} s, {args.steps} guided DDIM steps (cold process, end to end)", t_cold),
+            (f"motioncraft generate {args.seconds:g} s, --steps {fast_steps} (cold process, end to end)", t_cold_fast),
             ("  in process: load model + text encoder", t_load),
             ("  in process: encode the caption (frozen MiniLM + 2 layers)", t_text),
             (f"  in process: sample {round(args.seconds * 30)} frames (windows of {pipe.max_frames})", t_sample),
@@ -102,8 +109,8 @@ def main() -> None:
             (f"  option: {args.steps // 5} steps", timed(lambda: sample(max(1, args.steps // 5)), args.repeats)[0]),
         ]
         try:
-            with torch.autocast("cpu", dtype=torch.bfloat16):
-                rows.append(("  option: bf16 autocast", timed(sample, args.repeats)[0]))
+            bf16 = timed(lambda: pipe.generate(prompt, seconds=args.seconds, steps=args.steps, precision="bf16"), args.repeats)
+            rows.append(("  option: --precision bf16 (autocast)", bf16[0]))
         except RuntimeError as exc:
             rows.append((f"  option: bf16 autocast failed: {str(exc).splitlines()[0][:60]}", float("nan")))
         if not args.no_compile:

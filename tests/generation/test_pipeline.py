@@ -32,6 +32,16 @@ def test_text_generation_has_the_requested_length_and_is_reproducible(pipe):
     assert a.meta["seed"] == 3 and a.meta["steps"] == STEPS
 
 
+def test_bf16_autocast_gives_fp32_motion_close_to_fp32(pipe):
+    fp32 = pipe.generate("a person waves with the right hand", seconds=1.0, seed=3, steps=STEPS)
+    bf16 = pipe.generate("a person waves with the right hand", seconds=1.0, seed=3, steps=STEPS, precision="bf16")
+    assert bf16.data.dtype == torch.float32 and bf16.meta["precision"] == "bf16" and fp32.meta["precision"] == "fp32"
+    assert torch.isfinite(bf16.data).all() and not torch.equal(bf16.data, fp32.data)
+    # same noise, same model: bf16 rounding moves the result, it does not make another motion
+    scale = fp32.data.abs().max()
+    assert (bf16.data - fp32.data).abs().max() < 0.25 * scale
+
+
 def test_motion_longer_than_the_window_is_generated_in_windows(pipe):
     # max_frames is 64: 5 s = 150 frames needs three windows with outpainting
     motion = pipe.generate("a person walks", seconds=5.0, seed=0, steps=STEPS)
@@ -105,6 +115,7 @@ def test_input_without_its_branch_names_the_missing_branch(model_dir):
         ({"sampler": "euler"}, "unknown sampler"),
         ({"guidance": {"smell": 2.0}}, "unknown guidance"),
         ({"window": 500}, "window"),
+        ({"precision": "fp8"}, "unknown precision"),
     ],
 )
 def test_bad_options_are_config_errors(pipe, kwargs, match):

@@ -6,7 +6,6 @@ import warnings
 
 import pytest
 import torch
-from torch import nn
 
 from motioncraft.errors import ConfigError
 from motioncraft.models import BackboneConfig
@@ -19,21 +18,11 @@ from motioncraft.models.control_branch import (
 )
 from motioncraft.models.text_to_motion import TextToMotionModel
 from motioncraft.plugins.registry import Registry
+from motioncraft.testing.models import TINY_BACKBONE, TINY_ENCODER, TINY_TEXT, randomize
 
-BACKBONE = {"num_layers": 2, "part_dim": 16, "ff_dim": 32, "num_heads": 2, "moe_placement": "none", "max_frames": 64}
-TEXT = {"backend": {"name": "minilm"}, "width": 32, "num_layers": 1, "num_heads": 2, "dropout": 0.0, "ff_dim": 64}
-ENCODER = {"hidden_dim": 16, "num_layers": 1, "groups": 4, "dropout": 0.0}
+BACKBONE, TEXT, ENCODER = dict(TINY_BACKBONE), dict(TINY_TEXT), dict(TINY_ENCODER)
 SPECS = Registry.discover().specs()
 
-
-def randomize(module: nn.Module, seed: int = 0, std: float = 0.2) -> nn.Module:
-    """Give zero-initialised parameters random values (as after training), so tests can fail."""
-    gen = torch.Generator().manual_seed(seed)
-    with torch.no_grad():
-        for p in module.parameters():
-            if not p.any():
-                p.copy_(torch.randn(p.shape, generator=gen) * std)
-    return module
 
 
 @pytest.fixture(scope="module")

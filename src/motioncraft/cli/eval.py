@@ -45,6 +45,8 @@ def add_protocol_arguments(
     group.add_argument("--min-frames", type=int, default=40, help="T2M: shortest clip scored (default 40)")
     group.add_argument("--max-frames", type=int, default=196, help="T2M: frames scored per clip (default 196)")
     group.add_argument("--device", default=None, help="cpu, cuda, cuda:1, ... (default: cuda when available)")
+    group.add_argument("--precision", default="fp32", choices=["fp32", "bf16"],
+                       help="generation precision: bf16 = bfloat16 autocast (default fp32)")
     parser.add_argument("--overwrite", action="store_true", help=overwrite_help)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -127,6 +129,7 @@ def settings_from_args(args: argparse.Namespace, **fixed: typing.Any):
         "repeats": args.repeats,
         "steps": args.steps,
         "sampler": args.sampler,
+        "precision": args.precision,
         "seed": args.seed,
         "batch_size": args.batch_size,
         "max_samples": args.max_samples,

@@ -53,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--name", default="motion", help="file name stem (default 'motion')")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
     p.add_argument("--device", default=None, help="cpu, cuda, cuda:1, … (default: cuda if available)")
+    p.add_argument("--precision", default="fp32", choices=["fp32", "bf16"],
+                   help="bf16: bfloat16 autocast (faster on GPUs / CPUs with bf16 units; default fp32)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -106,12 +108,13 @@ def main(argv: list[str]) -> int:
         if args.prompts:
             prompts = _read_prompts(args.prompts)
             motions = pipe.generate_batch(prompts, seconds=args.seconds or 6.0, seed=args.seed, steps=args.steps,
-                                          sampler=args.sampler, guidance=guidance or None, progress=progress)
+                                          sampler=args.sampler, guidance=guidance or None, precision=args.precision,
+                                          progress=progress)
             named = [(f"{i:03d}_{_slug(p)}", m) for i, (p, m) in enumerate(zip(prompts, motions, strict=True))]
         else:
             motion = pipe.generate(texts, speech=args.speech, music=args.music, conditions=extra, seconds=args.seconds, at=at,
                                    seed=args.seed, steps=args.steps, sampler=args.sampler, guidance=guidance or None,
-                                   scales=scales or None, progress=progress)
+                                   scales=scales or None, precision=args.precision, progress=progress)
             named = [(args.name, motion)]
 
     audio = args.speech or args.music
@@ -201,6 +204,7 @@ def _sidecar(path: Path, motion: Any, args: argparse.Namespace, argv: list[str],
         "seed": args.seed,
         "steps": args.steps,
         "sampler": args.sampler,
+        "precision": args.precision,
         "guidance": parse_pairs(args.guidance, "--guidance"),
         "scales": parse_pairs(args.scale, "--scale"),
         "files": written,

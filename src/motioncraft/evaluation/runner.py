@@ -191,6 +191,8 @@ class EvalSettings:
     repeats: int = 20
     steps: int = 50
     sampler: str = "ddim"
+    #: generation precision: "fp32" or "bf16" (bfloat16 autocast)
+    precision: str = "fp32"
     seed: int = 0
     #: generation batch size (T2M prompts per sampler call)
     batch_size: int = 32
@@ -216,6 +218,8 @@ class EvalSettings:
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
                 raise ConfigError(f"{name} must be a positive integer or None, got {value!r}")
+        if self.precision not in ("fp32", "bf16"):
+            raise ConfigError(f"precision must be fp32 or bf16, got {self.precision!r}")
         if self.min_frames > self.max_frames:
             raise ConfigError(f"min_frames {self.min_frames} is larger than max_frames {self.max_frames}")
         if not self.label.strip():
@@ -244,9 +248,17 @@ class PipelineGenerator:
     takes one set of condition features per call) with per-item seeds drawn from the batch seed.
     """
 
-    def __init__(self, pipeline: MotionCraft, *, steps: int = 50, sampler: str = "ddim", guidance: Any = None) -> None:
+    def __init__(
+        self,
+        pipeline: MotionCraft,
+        *,
+        steps: int = 50,
+        sampler: str = "ddim",
+        guidance: Any = None,
+        precision: str = "fp32",
+    ) -> None:
         self.pipeline = pipeline
-        self.steps, self.sampler, self.guidance = int(steps), sampler, guidance
+        self.steps, self.sampler, self.guidance, self.precision = int(steps), sampler, guidance, precision
 
     @property
     def modalities(self) -> tuple[str, ...]:
@@ -260,7 +272,7 @@ class PipelineGenerator:
 
         lengths = [int(n) for n in batch["num_frames"]]
         captions = [c if c and c.strip() else None for c in batch["caption"]]
-        options = {"steps": self.steps, "sampler": self.sampler, "guidance": self.guidance}
+        options = {"steps": self.steps, "sampler": self.sampler, "guidance": self.guidance, "precision": self.precision}
         if not batch["cond"]:
             motions = self.pipeline.generate_batch(captions, seconds=[n / FPS for n in lengths], seed=seed, **options)
             return [m.data for m in motions]
@@ -663,7 +675,9 @@ def _as_generator(
     from motioncraft.generation.pipeline import MotionCraft
 
     if isinstance(generator, MotionCraft):
-        generator = PipelineGenerator(generator, steps=settings.steps, sampler=settings.sampler)
+        generator = PipelineGenerator(
+            generator, steps=settings.steps, sampler=settings.sampler, precision=settings.precision
+        )
     info = dict(model_info) if model_info is not None else dict(getattr(generator, "info", dict)())
     return generator, info
 

@@ -10,11 +10,13 @@ Long motions are generated window by window with outpainting (:mod:`.windows`); 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import torch
@@ -31,6 +33,8 @@ from motioncraft.motion.motion import Motion
 
 #: motion length for text alone when ``seconds`` is not given (HumanML3D clips average ~7 s)
 DEFAULT_TEXT_SECONDS = 6.0
+#: ``precision=`` names → autocast dtype (None: plain fp32)
+PRECISIONS: Mapping[str, torch.dtype | None] = MappingProxyType({"fp32": None, "bf16": torch.bfloat16})
 Progress = Callable[[int, int], None]
 
 
@@ -111,6 +115,7 @@ class MotionCraft:
         scales: Mapping[str, float] | None = None,
         window: int | None = None,
         overlap: int | None = None,
+        precision: str = "fp32",
         progress: Progress | None = None,
     ) -> Motion:
         """One motion from any mix of text (or a prompt timeline), speech, music and other modalities.
@@ -122,6 +127,8 @@ class MotionCraft:
         ``guidance`` maps condition names (``text``, ``speech``, ``music``) to weights; a single number
         sets the text weight; missing ones use the defaults (text: the authors' ``1 + 6.5·t/1000``;
         a branch: its plugin's default). ``scales`` are the branches' residual scales (default 1).
+        ``precision="bf16"`` runs the denoiser under bfloat16 autocast (faster on GPUs and CPUs with bf16
+        units; slower on CPUs without them).
         """
         texts = [text] if isinstance(text, str) or text is None else list(text)
         given = {"speech": speech, "music": music}
@@ -134,8 +141,9 @@ class MotionCraft:
         segments = build_timeline(texts, None if at is None else [float(a) for a in at], seconds)
         num_frames = max(1, round(seconds * FPS))
         x = self._sample_long([segments], [num_frames], conditions, seed=seed, steps=steps, sampler=sampler,
-                              guidance=guidance, scales=scales, window=window, overlap=overlap, progress=progress)[0]
-        return self._to_motion(x, segments, conditions, seed=seed, steps=steps, sampler=sampler)
+                              guidance=guidance, scales=scales, window=window, overlap=overlap, precision=precision,
+                              progress=progress)[0]
+        return self._to_motion(x, segments, conditions, seed=seed, steps=steps, sampler=sampler, precision=precision)
 
     def generate_batch(
         self,
@@ -148,6 +156,7 @@ class MotionCraft:
         guidance: Mapping[str, float] | float | None = None,
         window: int | None = None,
         overlap: int | None = None,
+        precision: str = "fp32",
         progress: Progress | None = None,
     ) -> list[Motion]:
         """Many text prompts in one batched run (padded to the longest; each keeps its own length)."""
@@ -159,8 +168,8 @@ class MotionCraft:
         timelines = [build_timeline([p], None, s) for p, s in zip(prompts, lengths, strict=True)]
         frames = [max(1, round(s * FPS)) for s in lengths]
         xs = self._sample_long(timelines, frames, {}, seed=seed, steps=steps, sampler=sampler, guidance=guidance,
-                               scales=None, window=window, overlap=overlap, progress=progress)
-        return [self._to_motion(x, tl, {}, seed=seed, steps=steps, sampler=sampler, index=i)
+                               scales=None, window=window, overlap=overlap, precision=precision, progress=progress)
+        return [self._to_motion(x, tl, {}, seed=seed, steps=steps, sampler=sampler, precision=precision, index=i)
                 for i, (x, tl) in enumerate(zip(xs, timelines, strict=True))]
 
     # -- internals -------------------------------------------------------------------------
@@ -221,6 +230,14 @@ class MotionCraft:
                 weights[name] = float(self.branch_guidance.get(name, 2.5))
         return weights
 
+    def _autocast(self, precision: str) -> Callable[[], Any]:
+        if precision not in PRECISIONS:
+            raise ConfigError(f"unknown precision {precision!r}; expected one of {', '.join(PRECISIONS)}")
+        dtype = PRECISIONS[precision]
+        if dtype is None:
+            return contextlib.nullcontext
+        return lambda: torch.autocast(self.device.type, dtype=dtype)
+
     def _sampler(self, sampler: str, steps: int):
         samplers = {"ddim": lambda: DDIMSampler(self.diffusion, num_steps=steps),
                     "ddpm": lambda: DDPMSampler(self.diffusion, num_steps=steps)}
@@ -232,8 +249,10 @@ class MotionCraft:
 
     @torch.no_grad()
     def _sample_long(self, timelines: list[list[Segment]], frames: list[int], conditions: dict[str, Condition], *,
-                     seed: int, steps: int, sampler: str, guidance, scales, window, overlap, progress) -> list[Tensor]:
+                     seed: int, steps: int, sampler: str, guidance, scales, window, overlap, precision,
+                     progress) -> list[Tensor]:
         """Normalised samples ``(F_i, 322)`` for each timeline, window by window."""
+        autocast = self._autocast(precision)
         size = self._window_size(window, conditions)
         overlap = size // 4 if overlap is None else int(overlap)
         plans = []
@@ -266,8 +285,9 @@ class MotionCraft:
                     progress(base + done, total_steps)
 
             inpaint = (known, known_mask) if any(w.known for w in wins) else None
-            x = drive.sample(denoiser, (len(wins), length, FRAME_DIM), generator=generator, inpaint=inpaint,
-                             device=self.device, progress=step_progress)
+            with autocast():
+                x = drive.sample(denoiser, (len(wins), length, FRAME_DIM), generator=generator, inpaint=inpaint,
+                                 device=self.device, progress=step_progress).float()
             for row, (i, w) in enumerate(zip(active, wins, strict=True)):
                 outputs[i][w.start + w.known : w.end] = x[row, w.known : w.length]
         return outputs
@@ -293,7 +313,7 @@ class MotionCraft:
         return ClassifierFreeGuidance(conditioned, self._guidance(guidance, names))
 
     def _to_motion(self, x: Tensor, timeline: list[Segment], conditions: dict[str, Condition], *, seed: int,
-                   steps: int, sampler: str, index: int = 0) -> Motion:
+                   steps: int, sampler: str, precision: str = "fp32", index: int = 0) -> Motion:
         data = self.model.denormalize(x).float().cpu()
         if not torch.isfinite(data).all():
             raise InputFileError("generation produced non-finite values; the model weights may be corrupt",
@@ -304,7 +324,7 @@ class MotionCraft:
             **self.sources,
         }
         meta = {"source": "motioncraft.generate", "seed": int(seed), "steps": int(steps), "sampler": sampler,
-                "batch_index": int(index), "generation": json.dumps(provenance, sort_keys=True)}
+                "precision": precision, "batch_index": int(index), "generation": json.dumps(provenance, sort_keys=True)}
         return Motion(data=data.contiguous(), fps=FPS, present=self.model.present.cpu().clone(), meta=meta)
 
 

@@ -1,6 +1,6 @@
 """Text conditioning: frozen pretrained backends, the trainable text encoder, and a feature cache.
 
-Importing this package is cheap; ``transformers`` loads when a backend is built.
+Importing this package is cheap; the MiniLM weights load when a backend is built.
 """
 
 from __future__ import annotations
