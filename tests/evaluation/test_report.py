@@ -126,7 +126,7 @@ Mean ± half-width of the 95% confidence interval over 20 repeats (Student's t, 
 - dataset: `humanml3d` (manifest `0123456789abcdef`), split `test`: 4384 samples; left out: 12 shorter than min_frames / the window
 - evaluator: evaluator feedc0de, trained on humanml3d (manifest 0123456789abcdef), layout mcbench-322-abc
 - model: `runs/t2m/model` (backbone `b0b0`); branches: none
-- protocol: 20 repeats (repeat r uses seed 0 + r); ddim sampler, steps: 50; generation batches of 32; R-Precision in batches of 32; Diversity over at most 300 pairs
+- protocol: 20 repeats (repeat r uses seed 0 + r); ddim sampler, steps: 50; fp32; generation batches of 32; R-Precision in batches of 32; Diversity over 300 random pairs (all pairs with fewer samples)
 - created 2025-01-02T03:04:05+00:00 with motioncraft 0.1.0, torch 2.4.0
 
 ## Notes

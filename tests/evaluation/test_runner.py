@@ -291,6 +291,25 @@ def test_s2g_through_the_pipeline_with_a_speech_branch(speech_data):
     assert math.isfinite(model["metrics"]["fid_b"]["mean"]) and model["metrics"]["face_l2"]["mean"] > 0
 
 
+def test_text_only_scores_the_backbone_without_its_branch(speech_data):
+    from motioncraft.generation.pipeline import MotionCraft
+    from motioncraft.models.control_branch import ControlBranch
+    from motioncraft.plugins.registry import Registry
+
+    base = tiny_model()
+    settings = EvalSettings(task="s2g", repeats=1, steps=1, max_samples=4, text_only=True, label="w/o branch")
+    results = evaluate(MotionCraft(base, {}), speech_data, settings)
+    model = results["rows"][1]
+    assert model["label"] == "w/o branch" and results["protocol"]["text_only"] is True
+    assert results["model"]["conditioning"] == "captions only, no speech branch"
+    assert model["counts"]["fid_b"] == {"num_real": 4, "num_generated": 4}
+    with pytest.raises(ConfigError, match="uses its speech branch"):
+        branch = ControlBranch.for_modality(base.backbone, Registry.discover().get("speech"), cond_dim=8).eval()
+        evaluate(MotionCraft(base, {"speech": branch}), speech_data, settings)
+    with pytest.raises(ConfigError, match="not t2m"):
+        evaluate(MotionCraft(base, {}), speech_data, EvalSettings(task="t2m", repeats=1, steps=1, text_only=True))
+
+
 # ------------------------------------------------------------------------------------------------ aggregation
 def test_summaries_are_student_t_intervals():
     s = summarize([1.0, 2.0, 3.0])

@@ -82,6 +82,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--task", default="t2m", choices=list(TASKS), help="t2m (default), s2g or m2d")
     parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for results.json/.md")
     parser.add_argument("--label", default="MotionCraft", help="the model's row name in the tables")
+    parser.add_argument(
+        "--text-only",
+        action="store_true",
+        help="s2g/m2d: generate from the captions only, without the control branch (the branch's reference row)",
+    )
     parser.add_argument("--window", type=int, default=None, help="s2g/m2d window in frames (default 64 / 120)")
     parser.add_argument("--stride", type=int, default=None, help="s2g/m2d window stride (default 64 / 30)")
     add_protocol_arguments(parser)
@@ -146,7 +151,9 @@ def main(argv: list[str]) -> int:
     from motioncraft.generation.pipeline import MotionCraft
 
     args = build_parser().parse_args(argv)
-    settings = settings_from_args(args, task=args.task, label=args.label, window=args.window, stride=args.stride)
+    settings = settings_from_args(
+        args, task=args.task, label=args.label, window=args.window, stride=args.stride, text_only=args.text_only
+    )
     check_outputs(args.out, overwrite=args.overwrite)  # before loading anything: fail fast
     pipeline = MotionCraft.load(args.model, args.branch, device=args.device)
     with progress_bar(f"{settings.task}: GT + {settings.repeats} repeats", enabled=not args.no_progress) as tick:

@@ -125,6 +125,8 @@ def _provenance(results: Mapping[str, Any]) -> list[str]:
     model = results.get("model") or {}
     branches = model.get("branches") or {}
     branch_text = ", ".join(f"{m} `{p}`" for m, p in branches.items()) or "none"
+    if model.get("conditioning"):
+        branch_text += f" ({model['conditioning']})"
     model_text = f"`{model['model']}`" if model.get("model") else "in-memory generator"
     if model.get("backbone_id"):
         model_text += f" (backbone `{model['backbone_id']}`)"
@@ -136,8 +138,9 @@ def _provenance(results: Mapping[str, Any]) -> list[str]:
         f"- evaluator: {evaluator['describe'] if evaluator else 'not used'}",
         f"- model: {model_text}; branches: {branch_text}",
         f"- protocol: {protocol['repeats']} repeats ({protocol['seeds']}); {protocol['sampler']} sampler, "
-        f"steps: {protocol['steps']}; generation batches of {protocol['batch_size']}{ranking}; "
-        f"Diversity over at most {protocol['diversity_pairs']} pairs",
+        f"steps: {protocol['steps']}; {protocol.get('precision', 'fp32')}; "
+        f"generation batches of {protocol['batch_size']}{ranking}; "
+        f"Diversity over {protocol['diversity_pairs']} random pairs (all pairs with fewer samples)",
         f"- created {results['created']} with {versions}",
     ]
 

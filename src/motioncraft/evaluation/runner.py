@@ -206,6 +206,9 @@ class EvalSettings:
     diversity_pairs: int = 300
     #: the generated row's name in the tables
     label: str = "MotionCraft"
+    #: S2G/M2D: generate from the items' captions only, without the task's control branch (the reference
+    #: row that a branch's effect is measured against)
+    text_only: bool = False
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -224,6 +227,8 @@ class EvalSettings:
             raise ConfigError(f"min_frames {self.min_frames} is larger than max_frames {self.max_frames}")
         if not self.label.strip():
             raise ConfigError("the row label must not be empty")
+        if not isinstance(self.text_only, bool):
+            raise ConfigError(f"text_only must be true or false, got {self.text_only!r}")
 
     @property
     def spec(self) -> TaskSpec:
@@ -256,9 +261,11 @@ class PipelineGenerator:
         sampler: str = "ddim",
         guidance: Any = None,
         precision: str = "fp32",
+        text_only: bool = False,
     ) -> None:
         self.pipeline = pipeline
         self.steps, self.sampler, self.guidance, self.precision = int(steps), sampler, guidance, precision
+        self.text_only = bool(text_only)
 
     @property
     def modalities(self) -> tuple[str, ...]:
@@ -273,7 +280,7 @@ class PipelineGenerator:
         lengths = [int(n) for n in batch["num_frames"]]
         captions = [c if c and c.strip() else None for c in batch["caption"]]
         options = {"steps": self.steps, "sampler": self.sampler, "guidance": self.guidance, "precision": self.precision}
-        if not batch["cond"]:
+        if self.text_only or not batch["cond"]:
             motions = self.pipeline.generate_batch(captions, seconds=[n / FPS for n in lengths], seed=seed, **options)
             return [m.data for m in motions]
         item_seeds = np.random.SeedSequence(seed).generate_state(len(lengths))
@@ -581,7 +588,13 @@ def evaluate(
     spec = settings.spec
     store = data if isinstance(data, MotionStore) else MotionStore.open(data)
     generator, info = _as_generator(generator, settings, model_info)
-    if spec.modality is not None and spec.modality not in getattr(generator, "modalities", (spec.modality,)):
+    if settings.text_only and spec.modality is None:
+        raise ConfigError(f"text_only is for tasks with a control signal (s2g, m2d), not {spec.name}")
+    if settings.text_only and spec.modality in getattr(generator, "modalities", ()):
+        raise ConfigError(f"text_only was asked for but the generator uses its {spec.modality} branch")
+    if settings.text_only:
+        info = {**info, "conditioning": f"captions only, no {spec.modality} branch"}
+    elif spec.modality is not None and spec.modality not in getattr(generator, "modalities", (spec.modality,)):
         have = ", ".join(getattr(generator, "modalities", ())) or "none"
         raise ConfigError(
             f"task {spec.name} generates from {spec.modality} but no {spec.modality} control branch is loaded "
@@ -676,7 +689,11 @@ def _as_generator(
 
     if isinstance(generator, MotionCraft):
         generator = PipelineGenerator(
-            generator, steps=settings.steps, sampler=settings.sampler, precision=settings.precision
+            generator,
+            steps=settings.steps,
+            sampler=settings.sampler,
+            precision=settings.precision,
+            text_only=settings.text_only,
         )
     info = dict(model_info) if model_info is not None else dict(getattr(generator, "info", dict)())
     return generator, info
