@@ -10,7 +10,7 @@ def test_repeated_caption_hits_the_cache(fake_backend):
     cache = TextFeatureCache(fake_backend, max_entries=8)
     first = cache(["a person walks", "hi"])
     second = cache(["hi", "a person walks", None])
-    assert len(fake_backend.calls) == 1
+    assert fake_backend.calls == [["a person walks"], ["hi"]]  # the second call hit the cache for both
     assert cache.hits == 2 and cache.misses == 2
     torch.testing.assert_close(second[0][1, :5], first[0][0, :5], rtol=0, atol=0)
     assert not second[1][2].any()
@@ -25,9 +25,16 @@ def test_cached_and_fresh_outputs_are_equal(fake_backend):
     assert torch.equal(cached[0], fresh[0]) and torch.equal(cached[1], fresh[1])
 
 
-def test_duplicates_in_a_batch_are_encoded_once(fake_backend):
+def test_duplicates_in_a_batch_are_encoded_once_each_alone(fake_backend):
     TextFeatureCache(fake_backend)(["hi", "hi", None, "yo"])
-    assert fake_backend.calls == [["hi", "yo"]]
+    assert fake_backend.calls == [["hi"], ["yo"]]
+
+
+def test_states_do_not_depend_on_the_other_new_captions(minilm):
+    caption = "a person waves"
+    alone = TextFeatureCache(minilm)([caption])[0][0]
+    with_others = TextFeatureCache(minilm)(["someone jumps twice and then sits down slowly", caption])[0][1]
+    assert torch.equal(with_others[: alone.shape[0]], alone)  # bit for bit: resumed runs reproduce
 
 
 def test_cache_with_the_real_backend_matches_fresh_outputs(minilm):

@@ -2,9 +2,8 @@
 an uninterrupted 6-step run (same seed, CPU): data order, random crops, caption dropout, diffusion noise and
 dropout masks are all functions of (seed, epoch, batch), not of the process's history.
 
-The dataset gives every sequence the same caption. With several captions the weights still agree to about
-1e-8 but not bit for bit: the frozen text features of a caption are computed the first time it is seen,
-batched with whatever other captions are new at that step, and batched matmuls differ in the last bit.
+Sequences have several captions, so the resumed run meets captions in another order than the uninterrupted
+one: this holds because the text cache encodes each caption alone (:mod:`motioncraft.text.cache`).
 """
 
 from __future__ import annotations
@@ -41,7 +40,8 @@ def _dataset(out: Path, num: int = 10) -> Path:
             motion = (0.3 * np.sin(t * (1 + i % 3) + np.arange(FRAME_DIM)[None] * 0.05)).astype(np.float32)
             motion[:, ~present] = 0
             split = "train" if i < num - 2 else "val"
-            writer.add(f"s{i:02d}", motion=motion, present=present, split=split, captions=["a person moves"])
+            captions = [f"a person moves {word}" for word in ("slowly", "quickly", "forward", "in circles")[: 1 + i % 4]]
+            writer.add(f"s{i:02d}", motion=motion, present=present, split=split, captions=captions)
     return out
 
 

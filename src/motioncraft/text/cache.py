@@ -1,5 +1,8 @@
 """Per-caption cache of frozen text-backend outputs, so training does not re-encode every step.
 
+A caption's states are computed alone (not batched with the other new captions), so they do not depend on
+which captions it happened to arrive with.
+
 Each caption's valid token states ``(L_i, D)`` are kept in a bounded in-memory LRU (by entry
 count) and, optionally, in a user-given directory as one safetensors file per caption, written
 atomically. Disk entries are keyed by the backend's :attr:`~motioncraft.text.backends.TextBackend.identity`
@@ -67,13 +70,14 @@ class TextFeatureCache:
                 found[caption] = entry
         self.hits += len(found)
         self.misses += len(missing)
-        if missing:
-            states, mask = self.backend(missing)
-            for i, caption in enumerate(missing):
-                entry = states[i, mask[i]].detach().to("cpu", copy=True).contiguous()
-                found[caption] = entry
-                self._remember(caption, entry)
-                self._write(caption, entry)
+        # one caption per forward pass: batched with whatever else is new, its states would depend on the
+        # batch's padded length in the last bit, and a resumed run would not reproduce an uninterrupted one
+        for caption in missing:
+            states, mask = self.backend([caption])
+            entry = states[0, mask[0]].detach().to("cpu", copy=True).contiguous()
+            found[caption] = entry
+            self._remember(caption, entry)
+            self._write(caption, entry)
         return self._collate(captions, found)
 
     # ------------------------------------------------------------------------------- internals
