@@ -5,8 +5,9 @@ Importing the package is cheap: heavy submodules (torch models, Lightning) load 
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from motioncraft._lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -25,12 +26,4 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.motion.smplx_io import load_motion  # noqa: F401
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'motioncraft' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

@@ -6,8 +6,9 @@ Attributes load lazily so that reading a dataset's manifest never imports torch 
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from motioncraft._lazy import lazy_exports
 
 _LAZY = {
     "DatasetWriter": "motioncraft.data.store",
@@ -37,12 +38,4 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.data.windows import FixedWindows, ModalityWindows, TextMotionWindows, collate  # noqa: F401
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'motioncraft.data' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

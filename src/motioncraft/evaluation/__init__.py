@@ -6,8 +6,9 @@ Attributes load lazily so importing this package stays cheap.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from motioncraft._lazy import lazy_exports
 
 _LAZY = {
     "BeatAlignmentScore": "motioncraft.evaluation.metrics",
@@ -58,12 +59,4 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.evaluation.training import EvaluatorModule, ExportEvaluator  # noqa: F401
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'motioncraft.evaluation' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

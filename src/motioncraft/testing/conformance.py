@@ -34,28 +34,14 @@ import numpy as np
 
 from motioncraft.plugins.registry import Registry, diagnose
 from motioncraft.plugins.spec import ModalitySpec
+from motioncraft.testing.models import TINY_BACKBONE as _MODELS_BACKBONE
+from motioncraft.testing.models import TINY_TEXT
 
 #: motion lengths (frames at 30 fps) the encoder is run at; 1 catches off-by-one alignment at the start
 ENCODER_LENGTHS: tuple[int, ...] = (1, 7, 32, 61)
-#: tiny stage-1 backbone the zero-init and training checks build (2 blocks of 12 x 16)
-TINY_BACKBONE: Mapping[str, Any] = {
-    "num_layers": 2,
-    "part_dim": 16,
-    "ff_dim": 32,
-    "num_heads": 2,
-    "text_dim": 32,
-    "moe_placement": "none",
-    "max_frames": 64,
-}
-#: tiny trainable text encoder on the offline MiniLM backend
-TINY_TEXT: Mapping[str, Any] = {
-    "backend": {"name": "minilm"},
-    "width": 32,
-    "num_layers": 1,
-    "num_heads": 2,
-    "dropout": 0.0,
-    "ff_dim": 64,
-}
+#: tiny stage-1 backbone the zero-init and training checks build (2 blocks of 12 x 16), its text width
+#: that of :data:`~motioncraft.testing.models.TINY_TEXT`, the tiny text encoder on the offline MiniLM backend
+TINY_BACKBONE: Mapping[str, Any] = {**_MODELS_BACKBONE, "text_dim": TINY_TEXT["width"]}
 _CONTRACT = ("feature_dim", "out_dim", "feature_rate", "motion_fps")
 _ATOL = 1e-5
 

@@ -5,8 +5,9 @@ Importing this package is cheap; the MiniLM weights load when a backend is built
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from motioncraft._lazy import lazy_exports
 
 _LAZY = {
     "TEXT_BACKENDS": "motioncraft.text.backends",
@@ -35,12 +36,4 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.text.encoder import TextCondition, TextEncoder  # noqa: F401
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'motioncraft.text' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

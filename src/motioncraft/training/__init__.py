@@ -6,8 +6,9 @@ a bad recipe before paying for it).
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from motioncraft._lazy import lazy_exports
 
 _LAZY = {
     "ExportModel": "motioncraft.training.callbacks",
@@ -29,12 +30,4 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.training.text_to_motion import TextToMotion  # noqa: F401
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'motioncraft.training' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
