@@ -22,7 +22,8 @@ counts (the arm's motion is FID_B's):
 
 Inputs are raw (denormalised) ``(B, F, 322)`` motions at 30 fps with a ``frame_mask (B, F)``; every sequence
 needs at least 2 valid frames. Standardise with :class:`~motioncraft.evaluation.metrics.FrechetDistance`'s
-``standardize=True`` (one transform from the real set): the values have mixed units.
+``standardize=True, min_std=FEATURE_SETS[kind].resolution`` (one transform from the real set, its std floored
+at what the features resolve): the values have mixed units, and real sets hold some of them constant.
 """
 
 from __future__ import annotations
@@ -125,12 +126,19 @@ def _sequence_features(frame_fn: Callable[[Tensor], tuple[Tensor, Tensor]]):
 
 @dataclass(frozen=True)
 class FeatureSet:
-    """A named sequence-feature extractor: ``fn(motion (B, F, 322), frame_mask (B, F)) -> (B, dim)``."""
+    """A named sequence-feature extractor: ``fn(motion (B, F, 322), frame_mask (B, F)) -> (B, dim)``.
+
+    ``resolution`` is the smallest spread the features resolve (metres, m/s, rad/s): FID floors the real
+    set's per-dimension std at it when z-scoring, so a dimension the real motions hold constant (a speaker's
+    root that never moves) weighs a difference of one ``resolution`` as one standard deviation instead of
+    blowing it up by 1/std.
+    """
 
     name: str
     dim: int
     fn: Callable[..., Tensor]
     description: str
+    resolution: float
 
 
 body_features = _sequence_features(body_frame_features)
@@ -141,8 +149,11 @@ hand_features.__doc__ = "FID_H features ``(B, 240)`` of raw motions ``(B, F, 322
 #: The feature sets by name (what ``FID_B`` and ``FID_H`` are computed on).
 FEATURE_SETS: Mapping[str, FeatureSet] = MappingProxyType(
     {
-        "body": FeatureSet("body", 2 * (64 + 25), body_features, "FID_B: body joints and root trajectory"),
-        "hands": FeatureSet("hands", 2 * (90 + 30), hand_features, "FID_H: finger joints in the wrist frames"),
+        # 1 mm, 1 mm/s, 1 mrad/s for the body; a quarter of that for the fingers (joints 2-4 cm apart)
+        "body": FeatureSet("body", 2 * (64 + 25), body_features, "FID_B: body joints and root trajectory", 1e-3),
+        "hands": FeatureSet(
+            "hands", 2 * (90 + 30), hand_features, "FID_H: finger joints in the wrist frames", 2.5e-4
+        ),
     }
 )
 

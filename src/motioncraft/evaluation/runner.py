@@ -42,7 +42,7 @@ import torch
 from torch import Tensor
 
 from motioncraft.errors import ConfigError
-from motioncraft.evaluation.features import body_features, hand_features
+from motioncraft.evaluation.features import FEATURE_SETS, body_features, hand_features
 from motioncraft.evaluation.metrics import (
     BeatAlignmentScore,
     Diversity,
@@ -479,9 +479,11 @@ def _score(
             mm.update(real["text"], row["motion"])
             out = mm.compute()
             values["mm_dist"], counts["mm_dist"] = float(out["mm_dist"]), {"num_samples": int(out["num_samples"])}
-        for key, bank, standardize in (("fid", "motion", False), ("fid_b", "body", True), ("fid_h", "hands", True)):
+        for key, bank in (("fid", "motion"), ("fid_b", "body"), ("fid_h", "hands")):
             if key in spec.metrics:
-                values[key], counts[key], fid_notes = _fid(real[bank], row[bank], standardize)
+                # evaluator embeddings are compared as they are; kinematic statistics z-scored (mixed units)
+                floor = FEATURE_SETS[bank].resolution if bank in FEATURE_SETS else None
+                values[key], counts[key], fid_notes = _fid(real[bank], row[bank], floor)
                 notes += [f"{METRICS[key].label}: {n}" for n in fid_notes]
         if "diversity" in spec.metrics:
             features = _diversity_space(spec, real, row)
@@ -494,13 +496,14 @@ def _score(
     return values, counts, notes
 
 
-def _fid(real: Tensor, generated: Tensor, standardize: bool) -> tuple[float | None, dict[str, int], list[str]]:
-    """FID of two banks (rows marked NaN, e.g. items without hands, left out) and its warnings as notes."""
+def _fid(real: Tensor, generated: Tensor, min_std: float | None) -> tuple[float | None, dict[str, int], list[str]]:
+    """FID of two banks (rows marked NaN, e.g. items without hands, left out) and its warnings as notes;
+    with ``min_std`` both are z-scored by the real set's std floored at it."""
     real, generated = real[~real.isnan().any(-1)], generated[~generated.isnan().any(-1)]
     if real.shape[0] < 2 or generated.shape[0] < 2:
         counts = {"num_real": int(real.shape[0]), "num_generated": int(generated.shape[0])}
         return None, counts, ["undefined: fewer than 2 samples whose ground truth has this part"]
-    fid = FrechetDistance(real.shape[1], standardize=standardize)
+    fid = FrechetDistance(real.shape[1], standardize=min_std is not None, min_std=min_std)
     fid.update(real, real=True)
     fid.update(generated, real=False)
     with warnings.catch_warnings(record=True) as caught:
@@ -516,8 +519,8 @@ def _diversity_space(spec: TaskSpec, real: Bank, row: Bank) -> Tensor:
         return features
     # kinematic statistics have mixed units: one z-score transform, the real set's (as FID's standardize)
     reference = real[spec.diversity_space]
-    std = reference.std(0)
-    return (features - reference.mean(0)) / torch.where(std > 1e-8, std, torch.ones_like(std))
+    std = reference.std(0).clamp_min(FEATURE_SETS[spec.diversity_space].resolution)
+    return (features - reference.mean(0)) / std
 
 
 # ------------------------------------------------------------------------------------------------ aggregation

@@ -58,6 +58,23 @@ def test_standardize_uses_one_shared_transform():
     assert scaled > 8.0
 
 
+def test_min_std_floors_a_nearly_constant_real_dimension():
+    g = torch.Generator().manual_seed(5)
+    real = torch.stack([torch.randn(2000, generator=g), 1e-6 * torch.randn(2000, generator=g)], dim=1)
+    generated = real + torch.tensor([0.0, 0.01])  # a 1 cm drift where the real set (almost) never moves
+    unfloored = _fid(real, generated, standardize=True)["fid"].item()
+    floored = _fid(real, generated, standardize=True, min_std=0.01)["fid"].item()
+    assert unfloored > 1e7  # (0.01 / 1e-6)^2: the near-constant dimension swamps everything
+    assert floored == pytest.approx(1.0, rel=0.05)  # one floor's worth of shift = one std
+    per_dim = _fid(real, generated, standardize=True, min_std=torch.tensor([1e-3, 0.01]))["fid"].item()
+    assert per_dim == pytest.approx(floored, rel=1e-6)  # the first std (≈ 1) is above either floor
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="min_std must be positive"):
+            FrechetDistance(2, standardize=True, min_std=bad)
+    with pytest.raises(ValueError, match=r"\(2,\)"):
+        FrechetDistance(2, standardize=True, min_std=torch.ones(3))
+
+
 def test_fewer_samples_than_dimensions_warns_and_reports_counts():
     x = torch.randn(10, 16, generator=torch.Generator().manual_seed(4))
     with pytest.warns(UserWarning, match="fewer samples than dimensions"):

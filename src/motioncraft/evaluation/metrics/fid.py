@@ -58,7 +58,10 @@ class FrechetDistance(Metric):
     ``update(features (N, D), real=True|False)`` adds samples to one side; ``compute()`` returns
     ``{"fid", "num_real", "num_generated"}``. With ``standardize=True`` both sets are z-scored with ONE
     shared transform, the real set's per-dimension mean and std (use it when the dimensions have unrelated
-    units, as the pose statistics of :mod:`motioncraft.evaluation.features` do). Never z-score the two sets
+    units, as the pose statistics of :mod:`motioncraft.evaluation.features` do); ``min_std`` floors that std
+    (a float or a ``(D,)`` tensor), so a dimension the real set holds nearly constant cannot turn differences
+    below what the features resolve into an arbitrarily large score (without it, a std below 1e-8 counts
+    as 1, i.e. a constant dimension is compared unscaled). Never z-score the two sets
     separately: that erases exactly the mean and scale differences FID measures (a flaw of the authors'
     evaluation, DESIGN.md §8). A ``UserWarning`` is raised when a set has fewer samples than dimensions
     (singular covariance, strongly biased score): report the sample counts with the figure.
@@ -75,12 +78,20 @@ class FrechetDistance(Metric):
     generated_outer: Tensor
     generated_count: Tensor
 
-    def __init__(self, num_features: int, *, standardize: bool = False, **kwargs) -> None:
+    def __init__(
+        self, num_features: int, *, standardize: bool = False, min_std: float | Tensor | None = None, **kwargs
+    ) -> None:
         super().__init__(**kwargs)
         if not isinstance(num_features, int) or num_features < 1:
             raise ValueError(f"num_features must be a positive integer, got {num_features!r}")
         self.num_features = num_features
         self.standardize = bool(standardize)
+        floor = None if min_std is None else torch.as_tensor(min_std, dtype=torch.float64)
+        if floor is not None and (not torch.isfinite(floor).all() or (floor <= 0).any()):
+            raise ValueError(f"min_std must be positive, got {min_std!r}")
+        if floor is not None and floor.dim() > 0 and floor.shape != (num_features,):
+            raise ValueError(f"min_std must be a number or ({num_features},), got shape {tuple(floor.shape)}")
+        self.min_std = floor
         for side in ("real", "generated"):
             self.add_state(f"{side}_sum", torch.zeros(num_features, dtype=torch.float64), dist_reduce_fx="sum")
             self.add_state(
@@ -123,7 +134,10 @@ class FrechetDistance(Metric):
         if self.standardize:
             shift = mu_r
             scale = cov_r.diagonal().clamp_min(0.0).sqrt()
-            scale = torch.where(scale > _MIN_STD, scale, torch.ones_like(scale))
+            if self.min_std is None:
+                scale = torch.where(scale > _MIN_STD, scale, torch.ones_like(scale))
+            else:
+                scale = torch.maximum(scale, self.min_std.to(scale.device).expand_as(scale))
             mu_r, mu_g = (mu_r - shift) / scale, (mu_g - shift) / scale
             outer_scale = torch.outer(scale, scale)
             cov_r, cov_g = cov_r / outer_scale, cov_g / outer_scale
