@@ -141,3 +141,21 @@ def test_the_console_command_prints_one_line_and_exits_2(tiny_model, tmp_path):
     assert result.returncode == 2
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "nope" in lines[0] and "Traceback" not in result.stderr
+
+
+def test_text_generation_to_npz_skips_the_heavy_imports(tiny_model, tmp_path):
+    """The cold path of `generate` stays lean (benchmarks/bench_generate.py): transformers' model stack and
+    torch._dynamo (imported by roma, by a meta-device build, by torch.compile) each cost about a second."""
+    script = (
+        "import sys\n"
+        "from motioncraft.cli.main import main\n"
+        f"code = main(['generate', '--model', {str(tiny_model)!r}, '--text', 'a person walks', '--seconds', '1',"
+        f" '--steps', '1', '--no-progress', '--out', {str(tmp_path / 'out')!r}])\n"
+        "heavy = sorted(m for m in ('transformers', 'torch._dynamo', 'lightning', 'roma') if m in sys.modules)\n"
+        "print('HEAVY', ','.join(heavy))\n"
+        "sys.exit(code)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "HEAVY \n" in result.stdout + "\n", result.stdout
+    assert (tmp_path / "out" / "motion.npz").is_file()

@@ -128,7 +128,7 @@ class BertEncoder(nn.Module):
                 f"weight {k} has shape {tuple(own[k].shape)}, the config implies {tuple(expected[k].shape)}",
                 path=source or None,
             )
-        self.load_state_dict(own, strict=True, assign=True)
+        self.load_state_dict(own, strict=True)
 
 
 class _Weights:
@@ -204,8 +204,8 @@ def load_bert(model_dir: Path) -> tuple[FastTokenizer, BertEncoder]:
         weights = load_file(str(weights_file))
     except (OSError, SafetensorError) as exc:
         raise ConfigError(f"cannot read the encoder weights: {exc}", path=weights_file) from None
-    with torch.device("meta"):  # no random initialisation of weights that are overwritten at once
-        encoder = BertEncoder(config)
+    # built on the CPU and overwritten (0.15 s): a meta-device build would import torch._dynamo (≈ 1 s)
+    encoder = BertEncoder(config)
     encoder.load_hf_state_dict(weights, source=weights_file)
     tokenizer = FastTokenizer(model_dir / "tokenizer.json", _tokenizer_window(model_dir, config))
     return tokenizer, encoder
