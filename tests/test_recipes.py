@@ -108,6 +108,8 @@ def test_find_recipe_by_name_suffix_and_path(core: Path, tmp_path: Path, monkeyp
     assert find_recipe(own, empty, core_root=core) == own
     monkeypatch.chdir(tmp_path)
     assert find_recipe("mine.yaml", empty, core_root=core) == own  # a user's relative path
+    (tmp_path / "t2m" / "tiny-synth").mkdir(parents=True)  # a run's folder named like the recipe
+    assert find_recipe("t2m/tiny-synth", empty, core_root=core) == want
 
 
 def test_unknown_recipe_lists_close_matches(core: Path, tmp_path: Path) -> None:

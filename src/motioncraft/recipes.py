@@ -105,12 +105,12 @@ def find_recipe(name_or_path: str | Path, registry: Registry | None = None, *, c
         if candidate.suffix.lower() not in _YAML_SUFFIXES:
             raise ConfigError("is not a recipe: recipe files end in .yaml", path=candidate)
         return candidate.resolve()
-    if candidate.is_dir():
-        raise ConfigError("is a folder, not a recipe file", path=candidate)
     name = text.replace("\\", "/").removesuffix(SUFFIX).strip("/")
     recipes = {info.name: info for info in list_recipes(registry, core_root=core_root)}
-    if name in recipes:
+    if name in recipes:  # a folder of the same name in the working directory (a run's root) does not shadow it
         return recipes[name].path
+    if candidate.is_dir():
+        raise ConfigError("is a folder, not a recipe file", path=candidate)
     hint = _did_you_mean(name, list(recipes))
     if candidate.suffix.lower() in _YAML_SUFFIXES:
         raise ConfigError(f"no such recipe file, and no recipe is named {name!r}{hint}", path=candidate)
