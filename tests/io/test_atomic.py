@@ -116,3 +116,18 @@ def test_permissions_follow_the_umask(tmp_path, umask):
         os.umask(previous)
     for path in (new, replaced):
         assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask, oct(path.stat().st_mode)
+
+
+def test_replace_dir_swaps_a_folder_and_leaves_no_trash(tmp_path):
+    from motioncraft.io.atomic import replace_dir
+
+    target, staging = tmp_path / "out", tmp_path / ".out.partial"
+    staging.mkdir()
+    (staging / "a.txt").write_text("new")
+    assert replace_dir(staging, target) == target and (target / "a.txt").read_text() == "new"
+    again = tmp_path / ".out.partial2"
+    again.mkdir()
+    (again / "b.txt").write_text("newer")
+    replace_dir(again, target)
+    assert sorted(p.name for p in target.iterdir()) == ["b.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # staging moved, old folder deleted

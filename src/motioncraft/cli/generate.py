@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import re
 import shutil
@@ -222,15 +221,11 @@ def _sidecar(path: Path, motion: Any, args: argparse.Namespace, argv: list[str],
 
 
 def _move_into_place(staging: Path, out: Path, *, overwrite: bool) -> None:
-    if out.exists():
-        if not overwrite:
-            raise OutputExistsError("output folder appeared while generating; nothing was replaced", path=out)
-        trash = out.with_name(f".{out.name}.old-{os.getpid()}")
-        os.replace(out, trash)
-        os.replace(staging, out)
-        shutil.rmtree(trash, ignore_errors=True)
-    else:
-        os.replace(staging, out)
+    from motioncraft.io.atomic import replace_dir
+
+    if out.exists() and not overwrite:
+        raise OutputExistsError("output folder appeared while generating; nothing was replaced", path=out)
+    replace_dir(staging, out)
 
 
 def _parent(out: Path) -> Path:

@@ -38,7 +38,6 @@ import hashlib
 import json
 import logging
 import math
-import os
 import re
 import shutil
 import zipfile
@@ -52,7 +51,7 @@ import numpy as np
 
 from motioncraft.data.stats import Stats, StatsAccumulator
 from motioncraft.errors import ConfigError, InputFileError, MotionCraftError, OutputExistsError
-from motioncraft.io.atomic import atomic_path, atomic_write_text
+from motioncraft.io.atomic import atomic_path, atomic_write_text, replace_dir
 from motioncraft.motion.layout import FPS, FRAME_DIM
 
 log = logging.getLogger(__name__)
@@ -514,12 +513,7 @@ class DatasetWriter:
         out = self.out_dir
         if out.exists():
             self._check_destination()  # it may have appeared while we were building
-            trash = out.with_name(f".{out.name}.replaced-{os.getpid()}")
-            os.replace(out, trash)
-            os.replace(self.partial_dir, out)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(self.partial_dir, out)
+        replace_dir(self.partial_dir, out)
         shutil.rmtree(out / _SHARDS_DIR, ignore_errors=True)
         (out / _BUILD_INFO).unlink(missing_ok=True)
 

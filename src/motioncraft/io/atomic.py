@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -91,6 +92,25 @@ def atomic_write_bytes(path: str | Path, data: bytes, *, overwrite: bool = True)
 def atomic_write_text(path: str | Path, text: str, *, overwrite: bool = True) -> Path:
     """Write UTF-8 ``text`` to ``path`` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"), overwrite=overwrite)
+
+
+def replace_dir(staging: str | Path, target: str | Path) -> Path:
+    """Move the finished folder ``staging`` to ``target``, replacing any folder there.
+
+    The old folder is renamed aside first and deleted only after the new one is in place, so a crash in
+    between leaves either the old or the new folder at ``target`` (plus a hidden ``.NAME.replaced-PID``).
+    Callers check ``overwrite`` themselves, just before calling, since ``target`` may appear meanwhile.
+    """
+    staging, target = Path(staging), Path(target)
+    if target.exists():
+        trash = target.with_name(f".{target.name}.replaced-{os.getpid()}")
+        os.replace(target, trash)
+        os.replace(staging, target)
+        shutil.rmtree(trash, ignore_errors=True)
+    else:
+        os.replace(staging, target)
+    _fsync_dir(target.parent)
+    return target
 
 
 def _umask() -> int:

@@ -26,6 +26,7 @@ from string import Template
 from types import MappingProxyType
 
 from motioncraft.errors import ConfigError, OutputExistsError
+from motioncraft.io.atomic import replace_dir
 from motioncraft.plugins.spec import PLUGIN_API_VERSION, ModalitySpec
 
 #: output path (``{package}`` and ``{name}`` are filled in) -> template file under ``templates/``
@@ -213,12 +214,7 @@ def _is_same_plugin(folder: Path, layout: PluginLayout) -> bool:
 def _move_into_place(tmp: Path, target: Path, layout: PluginLayout, overwrite: bool) -> None:
     if target.exists():
         _check_target(target, layout, overwrite)  # it may have appeared while we were writing
-        trash = target.with_name(f".{target.name}.replaced-{os.getpid()}")
-        os.replace(target, trash)
-        os.replace(tmp, target)
-        shutil.rmtree(trash, ignore_errors=True)
-    else:
-        os.rename(tmp, target)
+    replace_dir(tmp, target)
 
 
 def _umask() -> int:
