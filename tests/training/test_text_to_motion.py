@@ -86,3 +86,68 @@ def test_checkpoint_of_another_size_is_refused_with_the_difference():
     checkpoint = {"hyper_parameters": dict(other.hparams), "state_dict": other.state_dict()}
     with pytest.raises(ConfigError, match="num_layers"):
         module.on_load_checkpoint(checkpoint)
+
+
+def _walking_batch(num: int = 2, frames: int = 40) -> dict:
+    """clip_batch with a root that starts away from the origin and walks 2 cm a frame along +X."""
+    batch = clip_batch(num=num, frames=frames)
+    trans = torch.zeros(num, frames, 3)
+    trans[..., 0] = 5.0 + 0.02 * torch.arange(frames)
+    trans[..., 1] = 0.9
+    batch["motion"][..., 309:312] = trans
+    batch["motion"][..., 0:3] = torch.tensor([0.0, 1.0, 0.0])
+    return batch
+
+
+def test_canonical_velocity_training_models_steps_not_positions():
+    """With identity statistics the batch is raw; the model's values are steps in the window's own frame."""
+    module = tiny_module(canonical_windows=True, root_encoding="velocity")
+    batch = _walking_batch()
+    x0 = module.model_values(batch)
+    steps = x0[..., 309:312]
+    torch.testing.assert_close(steps[:, 0, [0, 2]], torch.zeros(2, 2))
+    # the window faced yaw 1 rad and walked along +X: in its own frame that is a 2 cm step along
+    # R_y(-1)·(1, 0, 0) = (cos 1, 0, sin 1)
+    expected = torch.tensor([torch.cos(torch.tensor(1.0)), torch.sin(torch.tensor(1.0))]) * 0.02
+    # float32 differences of positions near 5 m: a few ULPs of 5 m (4.8e-7 each)
+    torch.testing.assert_close(steps[:, 1:, [0, 2]], expected.expand(2, 39, 2), rtol=0, atol=2e-6)
+    torch.testing.assert_close(steps[..., 1], torch.full((2, 40), 0.9))
+    loss = module.diffusion_loss(batch, torch.Generator().manual_seed(0))
+    assert torch.isfinite(loss["loss"]) and loss["mse"] > 0
+
+
+def test_identity_representation_leaves_the_batch_untouched():
+    module = tiny_module()
+    batch = _walking_batch()
+    assert module.model_values(batch) is batch["motion"]
+
+
+def test_velocity_loss_and_loss_weights_enter_the_loss():
+    batch = clip_batch(num=2)
+    plain = tiny_module()
+    torch.manual_seed(0)
+    weighted = tiny_module(velocity_loss_weight=2.0, loss_weights={"trans": 10.0})
+    weighted.load_state_dict(plain.state_dict())
+    a = plain.diffusion_loss(batch, torch.Generator().manual_seed(3))
+    b = weighted.diffusion_loss(batch, torch.Generator().manual_seed(3))
+    assert "vel" not in a and b["vel"] > 0
+    assert float(b["loss"]) == pytest.approx(float(b["mse"] + 2.0 * b["vel"] + 0.01 * b["aux"]), rel=1e-5)
+    assert float(b["mse"]) != pytest.approx(float(a["mse"]))  # the weights changed the MSE's mean
+    with pytest.raises(ConfigError, match="unknown loss weight name"):
+        tiny_module(loss_weights={"tail": 2.0})
+    with pytest.raises(ConfigError, match="velocity_loss_weight"):
+        tiny_module(velocity_loss_weight=-1.0)
+
+
+def test_exported_config_records_the_representation_and_reloads_it():
+    from motioncraft.models.text_to_motion import TextToMotionModel
+
+    module = tiny_module(canonical_windows=True, root_encoding="velocity")
+    config = module.model.config()
+    assert config["representation"] == {"canonical": True, "root": "velocity"}
+    rebuilt = TextToMotionModel.from_config(config)
+    assert rebuilt.representation == module.model.representation
+    # bundles written before the representation existed have no such key: identity
+    old = {k: v for k, v in config.items() if k != "representation"}
+    assert TextToMotionModel.from_config(old).representation.is_identity
+    assert "representation" not in tiny_module().model.config()

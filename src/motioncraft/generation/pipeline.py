@@ -30,6 +30,7 @@ from motioncraft.generation.timeline import Segment, build_timeline
 from motioncraft.generation.windows import Window, plan_windows
 from motioncraft.motion.layout import FPS, FRAME_DIM
 from motioncraft.motion.motion import Motion
+from motioncraft.motion.representation import Anchor
 
 #: motion length for text alone when ``seconds`` is not given (HumanML3D clips average ~7 s)
 DEFAULT_TEXT_SECONDS = 6.0
@@ -251,7 +252,12 @@ class MotionCraft:
     def _sample_long(self, timelines: list[list[Segment]], frames: list[int], conditions: dict[str, Condition], *,
                      seed: int, steps: int, sampler: str, guidance, scales, window, overlap, precision,
                      progress) -> list[Tensor]:
-        """Normalised samples ``(F_i, 322)`` for each timeline, window by window."""
+        """Raw samples ``(F_i, 322)`` for each timeline, window by window.
+
+        Each window is sampled in the model's own frame: its known frames (the overlap with what came before)
+        are encoded relative to the first of them, and the result is decoded back to where they stood; the
+        first window starts at the ground-plane origin facing +Z.
+        """
         autocast = self._autocast(precision)
         size = self._window_size(window, conditions)
         overlap = size // 4 if overlap is None else int(overlap)
@@ -273,10 +279,16 @@ class MotionCraft:
             frame_mask = torch.zeros(len(wins), length, dtype=torch.bool, device=self.device)
             known = torch.zeros(len(wins), length, FRAME_DIM, device=self.device)
             known_mask = torch.zeros(len(wins), length, 1, dtype=torch.bool, device=self.device)
+            anchors = Anchor.identity(len(wins), device=self.device)
             for row, (i, w) in enumerate(zip(active, wins, strict=True)):
                 frame_mask[row, : w.length] = True
-                known[row, : w.known] = outputs[i][w.start : w.start + w.known]
-                known_mask[row, : w.known] = True
+                if w.known:
+                    values, anchor = self.model.encode_motion(
+                        outputs[i][None, w.start : w.start + w.known], self.model.present
+                    )
+                    known[row, : w.known] = values[0]
+                    known_mask[row, : w.known] = True
+                    anchors.origin[row], anchors.yaw[row] = anchor.origin[0], anchor.yaw[0]
             conds = {m: self._window_features(c, wins, length) for m, c in conditions.items()}
             denoiser = self._denoiser(captions, frame_mask, conds, guidance, scales)
 
@@ -288,6 +300,7 @@ class MotionCraft:
             with autocast():
                 x = drive.sample(denoiser, (len(wins), length, FRAME_DIM), generator=generator, inpaint=inpaint,
                                  device=self.device, progress=step_progress).float()
+            x = self.model.decode_motion(x, anchors)
             for row, (i, w) in enumerate(zip(active, wins, strict=True)):
                 outputs[i][w.start + w.known : w.end] = x[row, w.known : w.length]
         return outputs
@@ -314,7 +327,7 @@ class MotionCraft:
 
     def _to_motion(self, x: Tensor, timeline: list[Segment], conditions: dict[str, Condition], *, seed: int,
                    steps: int, sampler: str, precision: str = "fp32", index: int = 0) -> Motion:
-        data = self.model.denormalize(x).float().cpu()
+        data = x.float().cpu()
         if not torch.isfinite(data).all():
             raise InputFileError("generation produced non-finite values; the model weights may be corrupt",
                                  path=self.sources.get("model"))

@@ -14,18 +14,28 @@ from torch import Tensor, nn
 from motioncraft.models.backbone import MotionCraftBackbone
 from motioncraft.models.config import BackboneConfig
 from motioncraft.motion.layout import FRAME_DIM
+from motioncraft.motion.representation import Anchor, MotionRepresentation
 from motioncraft.text.encoder import TextCondition, TextEncoder
 
 
 class TextToMotionModel(nn.Module):
     """``model(x_t, t, text, frame_mask) -> x0`` in the normalised space of its training data.
 
-    ``mean``/``std`` (322,) are the training set's statistics; ``normalize``/``denormalize`` map
-    between SMPL-X values and the model's space. They are buffers, so they travel with the weights.
+    ``representation`` says how a raw window becomes the values the backbone models (canonical ground-plane
+    frame, root as velocity; :mod:`motioncraft.motion.representation`); ``mean``/``std`` (322,) are the
+    training set's statistics of those values. :meth:`encode_motion`/:meth:`decode_motion` map between raw
+    SMPL-X windows and the model's normalised space; ``normalize``/``denormalize`` are the per-value affine
+    part alone. The statistics are buffers, so they travel with the weights.
     """
 
-    def __init__(self, backbone: BackboneConfig, text: dict[str, Any] | TextEncoder):
+    def __init__(
+        self,
+        backbone: BackboneConfig,
+        text: dict[str, Any] | TextEncoder,
+        representation: MotionRepresentation | None = None,
+    ):
         super().__init__()
+        self.representation = representation or MotionRepresentation()
         self.text_encoder = text if isinstance(text, TextEncoder) else TextEncoder.from_config(text)
         if backbone.text_dim != self.text_encoder.width:
             backbone = backbone.replace(text_dim=self.text_encoder.width)
@@ -38,11 +48,16 @@ class TextToMotionModel(nn.Module):
     # -- configuration ---------------------------------------------------------------------
     def config(self) -> dict[str, Any]:
         """Plain data that :meth:`from_config` rebuilds this module from (weights come separately)."""
-        return {"backbone": self.backbone.config.to_dict(), "text": self.text_encoder.config()}
+        config = {"backbone": self.backbone.config.to_dict(), "text": self.text_encoder.config()}
+        # bundles from before this field existed read as the identity representation
+        if not self.representation.is_identity:
+            config["representation"] = self.representation.to_dict()
+        return config
 
     @classmethod
     def from_config(cls, config: dict[str, Any]) -> TextToMotionModel:
-        return cls(BackboneConfig.from_dict(dict(config["backbone"])), dict(config["text"]))
+        representation = MotionRepresentation.from_dict(config.get("representation"))
+        return cls(BackboneConfig.from_dict(dict(config["backbone"])), dict(config["text"]), representation)
 
     def set_statistics(self, mean: Tensor, std: Tensor, present: Tensor | None = None) -> None:
         """Install the training data's per-value mean/std (322,) and which values it had."""
@@ -60,6 +75,25 @@ class TextToMotionModel(nn.Module):
 
     def denormalize(self, x: Tensor) -> Tensor:
         return x * self.std + self.mean
+
+    def encode_motion(
+        self, motion: Tensor, present: Tensor | None = None, anchor: Anchor | None = None
+    ) -> tuple[Tensor, Anchor]:
+        """Raw windows ``(B, F, 322)`` -> the model's normalised values and each window's anchor.
+
+        ``present`` ``(322,)`` or ``(B, 322)`` sets absent values to 0 (the neutral value's normalised
+        position); ``anchor`` places the windows in another frame (default: each window's own first frame).
+        """
+        values, anchor = self.representation.encode(motion, anchor)
+        x = self.normalize(values)
+        if present is not None:
+            mask = present.to(device=x.device, dtype=torch.bool)
+            x = torch.where(mask.unsqueeze(-2) if mask.dim() == 2 else mask, x, torch.zeros((), dtype=x.dtype, device=x.device))
+        return x, anchor
+
+    def decode_motion(self, x: Tensor, anchor: Anchor) -> Tensor:
+        """The model's normalised values ``(B, F, 322)`` -> raw SMPL-X windows placed at ``anchor``."""
+        return self.representation.decode(self.denormalize(x), anchor)
 
     # -- the denoiser ----------------------------------------------------------------------
     def encode_text(self, captions: list[str | None]) -> TextCondition:

@@ -187,13 +187,13 @@ class ControlTraining(SeededSteps, DiffusionTraining):
             )
 
     def to_model_space(self, motion: Tensor, present: Tensor) -> Tensor:
-        """Batch motion normalised with the dataset's statistics -> the base model's normalised space."""
-        if not self._renormalize:
-            return motion
+        """Batch motion normalised with the dataset's statistics -> the base model's values (its representation
+        of each window, normalised with the statistics it was trained and generates with)."""
         base = self.model.base
-        x = base.normalize(motion * self.data_std + self.data_mean)
-        mask = present.to(device=x.device, dtype=torch.bool).unsqueeze(-2)
-        return torch.where(mask, x, torch.zeros((), dtype=x.dtype, device=x.device))
+        if not self._renormalize and base.representation.is_identity:
+            return motion
+        x, _ = base.encode_motion(motion * self.data_std + self.data_mean, present)
+        return x
 
     # -- loss ----------------------------------------------------------------------------
     def _keep_masks(self, b: int, device: torch.device, generator: torch.Generator | None) -> tuple[Tensor, Tensor]:

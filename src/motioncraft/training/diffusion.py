@@ -19,7 +19,7 @@ class NonFiniteLossError(MotionCraftError):
 class DiffusionTraining(L.LightningModule):
     """Training, validation and test steps and the optimiser of a diffusion LightningModule.
 
-    A subclass defines ``diffusion_loss(batch, generator=None) -> {"loss", "mse", "aux"}`` and saves the
+    A subclass defines ``diffusion_loss(batch, generator=None) -> {"loss", "mse", "aux"[, "vel"]}`` and saves the
     hyperparameters ``lr``, ``min_lr``, ``weight_decay`` and ``warmup_steps`` (:func:`adam_with_cosine`).
     Training stops with :class:`NonFiniteLossError` on a NaN/inf loss; validation and test draw fixed noise
     per batch.
@@ -41,13 +41,17 @@ class DiffusionTraining(L.LightningModule):
         self.log("train/mse", out["mse"], batch_size=b)
         if out["aux"].requires_grad or out["aux"].item() != 0:
             self.log("train/moe_aux", out["aux"], batch_size=b)
+        if "vel" in out:
+            self.log("train/vel", out["vel"], batch_size=b)
         return out["loss"]
 
     def _eval_step(self, batch: dict[str, Any], batch_idx: int, prefix: str) -> Tensor:
         # fixed noise per batch so validation curves compare like with like
         generator = torch.Generator(device=batch["motion"].device).manual_seed(1234 + batch_idx)
         out = self.diffusion_loss(batch, generator=generator)
-        self.log(f"{prefix}/loss", out["loss"], prog_bar=True, batch_size=batch["motion"].shape[0], sync_dist=True)
+        b = batch["motion"].shape[0]
+        self.log(f"{prefix}/loss", out["loss"], prog_bar=True, batch_size=b, sync_dist=True)
+        self.log(f"{prefix}/mse", out["mse"], batch_size=b, sync_dist=True)
         return out["loss"]
 
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:

@@ -9,9 +9,12 @@ from torch import Tensor
 
 from motioncraft.data.datamodule import mix_seeds
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
+from motioncraft.diffusion.losses import value_weights, velocity_loss
 from motioncraft.errors import ConfigError
 from motioncraft.models.config import BackboneConfig
 from motioncraft.models.text_to_motion import TextToMotionModel
+from motioncraft.motion.layout import FRAME_DIM
+from motioncraft.motion.representation import MotionRepresentation, RootEncoding
 from motioncraft.training.diffusion import DiffusionTraining, NonFiniteLossError  # noqa: F401 - re-exported
 from motioncraft.training.optim import cosine_with_warmup  # noqa: F401 - re-exported
 
@@ -44,6 +47,12 @@ class TextToMotion(SeededSteps, DiffusionTraining):
     backbone (tiny, small, small-deep, medium, large); ``backbone`` overrides single fields of it
     (e.g. ``{static_graph: false}`` for the ablations). Optimiser: Adam with a cosine decay from ``lr``
     to ``min_lr`` over the run (the paper's 2e-4 → 2e-5), after ``warmup_steps`` of linear warm-up.
+
+    What the denoiser models (:mod:`motioncraft.motion.representation`, recorded in the exported model):
+    ``canonical_windows`` puts every training window's first frame at the ground-plane origin facing +Z;
+    ``root_encoding="velocity"`` models the root's per-frame ground-plane step instead of its position.
+    Loss: the masked x0 MSE with optional per-value ``loss_weights`` (``{slice or part name: weight}``),
+    plus ``velocity_loss_weight`` times the MSE of frame-to-frame differences (MDM's ``L_vel``).
     """
 
     def __init__(
@@ -65,8 +74,14 @@ class TextToMotion(SeededSteps, DiffusionTraining):
         weight_decay: float = 0.0,
         warmup_steps: int = 0,
         aux_loss_weight: float = 0.01,
+        canonical_windows: bool = False,
+        root_encoding: RootEncoding = "absolute",
+        velocity_loss_weight: float = 0.0,
+        loss_weights: dict[str, float] | None = None,
     ):
         super().__init__()
+        if velocity_loss_weight < 0:
+            raise ConfigError(f"velocity_loss_weight must be >= 0, got {velocity_loss_weight}")
         if not 0.0 <= cond_dropout < 1.0:
             raise ConfigError(f"cond_dropout must be in [0, 1), got {cond_dropout}")
         if lr <= 0 or min_lr < 0 or min_lr > lr:
@@ -81,23 +96,48 @@ class TextToMotion(SeededSteps, DiffusionTraining):
             "dropout": text_dropout,
             "ff_dim": text_ff_dim,
         }
-        self.model = TextToMotionModel(config, text)
-        self.diffusion = GaussianDiffusion(num_steps=diffusion_steps, beta_start=beta_start, beta_end=beta_end)
+        representation = MotionRepresentation(canonical=canonical_windows, root=root_encoding)
+        schedule = {"num_steps": diffusion_steps, "beta_start": beta_start, "beta_end": beta_end}
+        self.model = TextToMotionModel(config, text, representation)
+        self.diffusion = GaussianDiffusion(**schedule)
+        weights = value_weights(loss_weights)
+        self.register_buffer("loss_weights", weights, persistent=False)
+        # the dataset's statistics (batches arrive normalised with them); set in setup()
+        self.register_buffer("data_mean", torch.zeros(FRAME_DIM), persistent=False)
+        self.register_buffer("data_std", torch.ones(FRAME_DIM), persistent=False)
         self._stats_installed = False
 
     # -- data statistics travel with the model ------------------------------------------
     def setup(self, stage: str) -> None:
         datamodule = getattr(self.trainer, "datamodule", None) if self._trainer is not None else None
         stats = getattr(datamodule, "stats", None)
-        if stats is not None and not self._stats_installed and stage == "fit":
+        if stats is None:
+            return
+        self.data_mean.copy_(torch.as_tensor(stats.mean))
+        self.data_std.copy_(torch.as_tensor(stats.std))
+        if not self._stats_installed and stage == "fit":
+            from motioncraft.data.model_stats import representation_stats
+
+            window = int(getattr(datamodule, "max_frames", None) or self.model.backbone.config.max_frames)
+            model_stats = representation_stats(datamodule.stores, self.model.representation, stats, window=window)
             self.model.set_statistics(
-                torch.as_tensor(stats.mean), torch.as_tensor(stats.std), torch.as_tensor(stats.count) > 0
+                torch.as_tensor(model_stats.mean), torch.as_tensor(model_stats.std), torch.as_tensor(stats.count) > 0
             )
             self._stats_installed = True
 
+    def model_values(self, batch: dict[str, Any]) -> Tensor:
+        """The batch's motion (normalised with the dataset's statistics) as the model's normalised values."""
+        motion: Tensor = batch["motion"]
+        if self.model.representation.is_identity and torch.equal(self.data_mean, self.model.mean) and torch.equal(
+            self.data_std, self.model.std
+        ):
+            return motion
+        x0, _ = self.model.encode_motion(motion * self.data_std + self.data_mean, batch["present"])
+        return x0
+
     # -- loss ---------------------------------------------------------------------------
     def diffusion_loss(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> dict[str, Tensor]:
-        x0: Tensor = batch["motion"]
+        x0 = self.model_values(batch)
         b = x0.shape[0]
         t = torch.randint(0, self.diffusion.num_steps, (b,), device=x0.device, generator=generator)
         noise = torch.randn(x0.shape, device=x0.device, dtype=x0.dtype, generator=generator)
@@ -108,9 +148,14 @@ class TextToMotion(SeededSteps, DiffusionTraining):
             captions = [c if k else None for c, k in zip(captions, keep, strict=True)]
         text = self.model.encode_text(captions)
         pred = self.model(x_t, self.diffusion.model_timesteps(t), text, batch["frame_mask"])
-        mse = x0_loss(pred, x0, batch["present"], batch["frame_mask"])
+        mse = x0_loss(pred, x0, batch["present"], batch["frame_mask"], self.loss_weights)
         aux = self.model.backbone.aux_loss
-        return {"loss": mse + self.hparams.aux_loss_weight * aux, "mse": mse, "aux": aux}
+        loss = mse + self.hparams.aux_loss_weight * aux
+        out = {"mse": mse, "aux": aux}
+        if self.hparams.velocity_loss_weight > 0:
+            out["vel"] = velocity_loss(pred, x0, batch["present"], batch["frame_mask"])
+            loss = loss + self.hparams.velocity_loss_weight * out["vel"]
+        return {"loss": loss, **out}
 
     # -- checkpoints --------------------------------------------------------------------
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
@@ -118,7 +163,8 @@ class TextToMotion(SeededSteps, DiffusionTraining):
         mine = dict(self.hparams)
         diffs = [
             f"{k}={saved[k]!r} (this recipe: {mine.get(k)!r})"
-            for k in ("size", "backbone", "text_backend", "text_width", "text_layers", "text_heads", "text_ff_dim")
+            for k in ("size", "backbone", "text_backend", "text_width", "text_layers", "text_heads", "text_ff_dim",
+                      "canonical_windows", "root_encoding")
             if k in saved and saved[k] != mine.get(k)
         ]
         if diffs:

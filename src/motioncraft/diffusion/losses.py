@@ -1,0 +1,58 @@
+"""Auxiliary losses on a predicted ``x_0`` window, next to the masked MSE of :func:`~.schedule.x0_loss`.
+
+Both take the same masks as ``x0_loss`` — ``dim_mask`` ``(D,)``/``(B, D)`` (True = the dataset has this value)
+and ``frame_mask`` ``(B, F)`` (True = real frame) — and ignore whatever masked entries hold.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import torch
+from torch import Tensor
+
+from motioncraft.errors import ConfigError
+from motioncraft.motion.layout import FRAME_DIM, SLICES, part
+
+
+def velocity_loss(pred: Tensor, target: Tensor, dim_mask: Tensor | None = None, frame_mask: Tensor | None = None) -> Tensor:
+    """MSE between the frame-to-frame differences of ``pred`` and ``target`` ``(B, F, D)`` (MDM's ``L_vel``).
+
+    A per-frame error that is independent from frame to frame costs ``x0_loss`` little but shows as jitter;
+    this term prices it directly. Only differences between two consecutive real frames count.
+    """
+    if pred.shape != target.shape or pred.dim() != 3:
+        raise ValueError(f"pred and target must both be (B, F, D), got {tuple(pred.shape)} and {tuple(target.shape)}")
+    batch, frames, dims = pred.shape
+    if frames < 2:
+        return pred.new_zeros(())
+    valid = torch.ones(batch, frames - 1, dims, dtype=torch.bool, device=pred.device)
+    if dim_mask is not None:
+        valid = valid & dim_mask.to(device=pred.device, dtype=torch.bool).reshape(-1 if dim_mask.dim() == 2 else 1, 1, dims)
+    if frame_mask is not None:
+        fm = frame_mask.to(device=pred.device, dtype=torch.bool)
+        valid = valid & (fm[:, 1:] & fm[:, :-1])[..., None]
+    diff = torch.diff(pred, dim=1) - torch.diff(target, dim=1)
+    squared = torch.where(valid, diff, torch.zeros((), dtype=pred.dtype, device=pred.device)).square()
+    return squared.sum() / valid.sum().clamp(min=1).to(pred.dtype)
+
+
+def value_weights(weights: Mapping[str, float] | None) -> Tensor | None:
+    """A ``(322,)`` per-value loss weight from ``{name: weight}``; names are storage slices (``trans``,
+    ``pose_hand``, ...) or body parts (``left_arm``, ...); unnamed values weigh 1. ``None``/empty -> None."""
+    if not weights:
+        return None
+    out = torch.ones(FRAME_DIM)
+    for name, w in weights.items():
+        if not (isinstance(w, int | float) and w >= 0):
+            raise ConfigError(f"loss weight of {name!r} must be a non-negative number, got {w!r}")
+        if name in SLICES:
+            out[SLICES[name]] = float(w)
+        else:
+            try:
+                dims = list(part(name).dims)
+            except (KeyError, ValueError):
+                known = ", ".join(SLICES)
+                raise ConfigError(f"unknown loss weight name {name!r}; use a slice ({known}) or a body part") from None
+            out[dims] = float(w)
+    return out

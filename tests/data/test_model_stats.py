@@ -1,0 +1,47 @@
+"""Statistics of the values a model with a canonical frame / root velocity sees."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from motioncraft.data.model_stats import STEP_STD_FLOOR, representation_stats
+from motioncraft.data.store import DatasetWriter, MotionStore
+from motioncraft.motion.representation import CHANGED_DIMS, MotionRepresentation
+
+
+def _walkers(out, n: int = 6):
+    rng = np.random.default_rng(0)
+    with DatasetWriter(out, name="walkers", licence="CC0-1.0", sources=[]) as w:
+        for i in range(n):
+            f = 90
+            m = rng.normal(scale=0.1, size=(f, 322)).astype(np.float32)
+            yaw = rng.uniform(-3, 3)
+            m[:, 0:3] = [0.0, yaw, 0.0]
+            speed = 0.01 * (i + 1)  # 1..6 cm a frame along the body's forward axis
+            m[:, 309] = 3.0 + speed * np.sin(yaw) * np.arange(f)
+            m[:, 310] = 0.9
+            m[:, 311] = -2.0 + speed * np.cos(yaw) * np.arange(f)
+            w.add(f"w{i}", motion=m, present=np.ones(322, dtype=bool), split="train", captions=["a person walks"])
+    return MotionStore.open(out)
+
+
+def test_changed_values_are_measured_and_the_rest_kept(tmp_path):
+    store = _walkers(tmp_path / "d")
+    rep = MotionRepresentation(canonical=True, root="velocity")
+    stats = representation_stats([store], rep, store.stats, window=60)
+    others = np.setdiff1d(np.arange(322), CHANGED_DIMS)
+    np.testing.assert_array_equal(stats.mean[others], store.stats.mean[others])
+    np.testing.assert_array_equal(stats.std[others], store.stats.std[others])
+    # canonical windows face +Z: the forward step (z) averages the speeds over frames 1..59 of each window
+    # (frame 0 has step 0), the sideways step (x) is ~0 and floored at 1 mm
+    speeds = 0.01 * np.arange(1, 7)
+    assert stats.mean[311] == np.float32(np.mean(speeds) * 59 / 60) or abs(stats.mean[311] - np.mean(speeds) * 59 / 60) < 1e-6
+    assert abs(stats.mean[309]) < 1e-6 and stats.std[309] == np.float32(STEP_STD_FLOOR)
+    assert stats.mean[310] == np.float32(0.9) or abs(stats.mean[310] - 0.9) < 1e-6
+    # raw positions spread metres; the steps only centimetres
+    assert store.stats.std[311] > 0.5 and stats.std[311] < 0.03
+
+
+def test_identity_representation_returns_the_dataset_statistics(tmp_path):
+    store = _walkers(tmp_path / "d", n=2)
+    assert representation_stats([store], MotionRepresentation(), store.stats) is store.stats
