@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml plugins/motioncraft-speech/pyproject.toml plugins/motio
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet $(TORCH)
-	$(BIN)/python -m pip install --quiet -e '.[render,export,dev]' -e plugins/motioncraft-speech -e plugins/motioncraft-music
+	$(BIN)/python -m pip install --quiet -e '.[render,export,app,dev]' -e plugins/motioncraft-speech -e plugins/motioncraft-music
 	touch $(STAMP)
 
 demo: setup

@@ -53,16 +53,20 @@ def test_format_from_suffix_and_unknown_formats(tmp_path):
     assert export_format_for(tmp_path / "x.bvh") == "bvh"
     assert export_format_for(tmp_path / "x.NPZ") == "mc"
     assert export_format_for(tmp_path / "x.npz", "beat2") == "beat2"
-    with pytest.raises(ConfigError, match="mc, amass, beat2, bvh"):
+    with pytest.raises(ConfigError, match="mc, amass, beat2, bvh, glb, gltf"):
         export_format_for(tmp_path / "x.npz", "fbx")
     with pytest.raises(ConfigError, match="suffix"):
         export_format_for(tmp_path / "x.fbx")
-    assert set(EXPORT_FORMATS) == {"mc", "amass", "beat2", "bvh"}
+    assert export_format_for(tmp_path / "x.GLB") == "glb"
+    assert export_format_for(tmp_path / "x.gltf") == "gltf"
+    assert set(EXPORT_FORMATS) == {"mc", "amass", "beat2", "bvh", "glb", "gltf"}
 
 
 def test_bvh_options_only_for_bvh(tmp_path, motion):
-    with pytest.raises(ConfigError, match="bvh export only"):
+    with pytest.raises(ConfigError, match=r"unit do not apply to 'amass' export \(accepted: none\)"):
         export_motion(motion, tmp_path / "x.npz", "amass", unit="cm")
+    with pytest.raises(ConfigError, match=r"unit do not apply to 'glb' export \(accepted: mannequin\)"):
+        export_motion(motion, tmp_path / "x.glb", unit="cm")
     path = export_motion(motion, tmp_path / "x.bvh", unit="cm", rotation_order="XYZ")
     assert read_bvh(path).channels[1] == ("Xrotation", "Yrotation", "Zrotation")
 

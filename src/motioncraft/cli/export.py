@@ -1,7 +1,8 @@
-"""``motioncraft export IN --out FILE [--format mc|amass|beat2|bvh]``: convert a motion file for other tools.
+"""``motioncraft export IN --out FILE [--format mc|amass|beat2|bvh|glb|gltf]``: convert a motion file for other tools.
 
 ``IN`` is any motion npz :meth:`Motion.load <motioncraft.motion.Motion.load>` reads (MotionCraft ``mc``,
-AMASS SMPL-X, BEAT2). Without ``--format`` the output suffix decides (``.bvh`` -> bvh, ``.npz`` -> mc).
+AMASS SMPL-X, BEAT2). Without ``--format`` the output suffix decides (``.bvh`` -> bvh, ``.npz`` -> mc,
+``.glb`` -> glb, ``.gltf`` -> gltf).
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"Euler channel order: {', '.join(ROTATION_ORDERS)} (default ZXY)",
     )
     bvh.add_argument("--ground", action="store_true", help="shift vertically so the floor under the soles is y=0")
+    gltf = parser.add_argument_group("glb/gltf options")
+    gltf.add_argument("--mannequin", action="store_true", help="add the skinned wooden mannequin mesh to the skeleton")
     return parser
 
 
@@ -61,9 +64,13 @@ def main(argv: list[str]) -> int:
     bvh_flags = args.unit != "m" or args.rotation_order != "ZXY" or args.ground
     if bvh_flags and fmt != "bvh":
         raise ConfigError(f"--unit, --rotation-order and --ground apply to bvh export only, not {fmt!r}")
+    if args.mannequin and fmt not in ("glb", "gltf"):
+        raise ConfigError(f"--mannequin applies to glb/gltf export only, not {fmt!r}")
     check_output_path(args.out, overwrite=args.overwrite)  # before loading: fail fast
     motion = Motion.load(args.input)
     options = {"unit": args.unit, "rotation_order": args.rotation_order, "ground": args.ground} if fmt == "bvh" else {}
+    if args.mannequin:
+        options["mannequin"] = True
     path = export_motion(motion, args.out, fmt, overwrite=args.overwrite, **options)
     print(f"wrote {path} ({fmt}, {motion.num_frames} frames at {motion.fps:g} fps)")
     return 0

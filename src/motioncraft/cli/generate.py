@@ -19,7 +19,8 @@ from motioncraft.cli.errors import PROG
 from motioncraft.errors import ConfigError, OutputExistsError
 
 #: output formats and the file each writes
-FORMATS = {"npz": "SMPL-X npz (--npz-convention)", "bvh": "BVH with fingers", "mp4": "skeleton video (+audio)", "gif": "animated GIF"}
+FORMATS = {"npz": "SMPL-X npz (--npz-convention)", "bvh": "BVH with fingers", "glb": "glTF binary (skeleton; mannequin with --style mannequin)",
+           "mp4": "skeleton video (+audio)", "gif": "animated GIF"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,8 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
         epilog='example: motioncraft generate --model runs/t2m-tiny-synth/model --branch runs/s2g-synth/branch '
         '--speech talk.wav --text "a person is giving a speech" --format npz,bvh,mp4 --out outputs/talk',
     )
-    p.add_argument("--model", required=True, help="model folder written by 'motioncraft fit' (…/model)")
-    p.add_argument("--branch", action="append", default=[], help="control-branch folder (…/branch); repeatable")
+    p.add_argument("--model", required=True,
+                   help="model folder written by 'motioncraft fit' (…/model) or a Hugging Face Hub id org/name[@revision]")
+    p.add_argument("--branch", action="append", default=[],
+                   help="control-branch folder (…/branch) or Hub id org/name[@revision]; repeatable")
     p.add_argument("--text", action="append", default=None, help="caption; repeat with --at for a prompt timeline")
     p.add_argument("--at", default=None, help="start seconds of each --text, comma-separated (e.g. 0,4)")
     p.add_argument("--timeline", default=None, help="timeline file: lines 'SECONDS caption' or a YAML/JSON list")
@@ -47,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scale", default=None, help="per-branch residual scales, e.g. speech=1.0,music=0.5")
     p.add_argument("--format", default="npz", help=f"comma-separated: {', '.join(FORMATS)} (default npz)")
     p.add_argument("--npz-convention", default="amass", choices=["amass", "beat2", "mc"], help="npz layout (default amass)")
-    p.add_argument("--style", default="skeleton", choices=["skeleton", "mannequin"], help="video style")
+    p.add_argument("--style", default="skeleton", choices=["skeleton", "mannequin"], help="video style (and glb mesh)")
     p.add_argument("--out", required=True, help="output folder (refused if it exists, unless --overwrite)")
     p.add_argument("--name", default="motion", help="file name stem (default 'motion')")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
@@ -180,6 +183,8 @@ def _write(motion: Any, folder: Path, stem: str, formats: list[str], args: argpa
             export_motion(motion, path, args.npz_convention)
         elif fmt == "bvh":
             export_motion(motion, path, "bvh")
+        elif fmt == "glb":
+            export_motion(motion, path, "glb", mannequin=args.style == "mannequin")
         else:
             render_motion(motion, path, fmt=fmt, style=args.style, audio=audio if fmt == "mp4" else None)
         written[fmt] = path.name

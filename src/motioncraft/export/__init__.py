@@ -1,10 +1,12 @@
-"""Export motions to the files other tools read: SMPL-X npz (AMASS, BEAT2, lossless ``mc``) and BVH.
+"""Export motions to the files other tools read: SMPL-X npz (AMASS, BEAT2, lossless ``mc``), BVH and glTF.
 
-    export_motion(motion, "walk.bvh")                 # format from the suffix: .bvh -> bvh, .npz -> mc
+    export_motion(motion, "walk.bvh")                 # format from the suffix: .bvh -> bvh, .npz -> mc, .glb -> glb
     export_motion(motion, "walk.npz", "amass", overwrite=True)
+    export_motion(motion, "walk.glb", mannequin=True) # animated skeleton + the skinned wooden mannequin
 
 The npz conventions are those of :meth:`motioncraft.motion.Motion.save`; BVH is documented in
-:mod:`motioncraft.export.bvh`. Every file is written through an atomic rename.
+:mod:`motioncraft.export.bvh`, glTF in :mod:`motioncraft.export.gltf`. Every file is written through an
+atomic rename.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from typing import Any
 
 from motioncraft.errors import ConfigError, MotionCraftError
 from motioncraft.export.bvh import BVH_UNITS, ROTATION_ORDERS, BvhMotion, BvhSkeleton, read_bvh, write_bvh
+from motioncraft.export.gltf import GltfMotion, export_gltf, read_gltf
 from motioncraft.io.atomic import ensure_writable
 from motioncraft.motion.motion import Motion
 
@@ -29,41 +32,58 @@ __all__ = [
     "BvhMotion",
     "BvhSkeleton",
     "ExportFormat",
+    "GltfMotion",
     "check_output_path",
     "export_format_for",
+    "export_gltf",
     "export_motion",
     "read_bvh",
+    "read_gltf",
     "write_bvh",
 ]
 
 
 @dataclass(frozen=True)
 class ExportFormat:
-    """One export target: file suffix, writer ``(motion, path, overwrite=, **options) -> Path`` and a summary."""
+    """One export target: file suffix, writer ``(motion, path, overwrite=, **options) -> Path``, a summary and
+    the keyword options the writer accepts."""
 
     suffix: str
     write: Callable[..., Path]
     summary: str
+    options: tuple[str, ...] = ()
 
 
 def _save_npz(convention: str, motion: Motion, path: Path, *, overwrite: bool = False) -> Path:
     return motion.save(path, convention, overwrite=overwrite)
 
 
-#: Format name -> how to write it. ``bvh`` accepts ``unit``, ``rotation_order`` and ``ground`` options.
+#: Format name -> how to write it. ``bvh`` accepts ``unit``, ``rotation_order`` and ``ground``; ``glb``/``gltf``
+#: accept ``mannequin`` (add the skinned wooden mannequin mesh).
 EXPORT_FORMATS: Mapping[str, ExportFormat] = MappingProxyType(
     {
         "mc": ExportFormat(".npz", partial(_save_npz, "mc"), "MotionCraft npz, lossless (all 322 values, mask, fps)"),
         "amass": ExportFormat(".npz", partial(_save_npz, "amass"), "AMASS SMPL-X npz (poses 165, trans, betas)"),
         "beat2": ExportFormat(".npz", partial(_save_npz, "beat2"), "BEAT2 npz (poses 165, trans, expressions 100)"),
-        "bvh": ExportFormat(".bvh", write_bvh, "BVH, 55 SMPL-X joints incl. fingers, metres, Y up"),
+        "bvh": ExportFormat(
+            ".bvh", write_bvh, "BVH, 55 SMPL-X joints incl. fingers, metres, Y up", ("unit", "rotation_order", "ground")
+        ),
+        "glb": ExportFormat(
+            ".glb", partial(export_gltf, fmt="glb"), "glTF binary, animated 55-joint skeleton (+ mannequin mesh)",
+            ("mannequin",),
+        ),
+        "gltf": ExportFormat(
+            ".gltf", partial(export_gltf, fmt="gltf"), "glTF JSON with embedded buffers, same content as glb",
+            ("mannequin",),
+        ),
     }
 )
-_SUFFIX_DEFAULTS: Mapping[str, str] = MappingProxyType({".bvh": "bvh", ".npz": "mc"})
+_SUFFIX_DEFAULTS: Mapping[str, str] = MappingProxyType({".bvh": "bvh", ".npz": "mc", ".glb": "glb", ".gltf": "gltf"})
 
 
 def export_format_for(path: str | Path, fmt: str | None = None) -> str:
-    """Validate ``fmt``, or infer it from ``path``'s suffix (``.bvh`` -> bvh, ``.npz`` -> mc) when None."""
+    """Validate ``fmt``, or infer it from ``path``'s suffix (``.bvh`` -> bvh, ``.npz`` -> mc, ``.glb`` -> glb,
+    ``.gltf`` -> gltf) when None."""
     if fmt is None:
         suffix = Path(path).suffix.lower()
         if suffix not in _SUFFIX_DEFAULTS:
@@ -102,7 +122,9 @@ def export_motion(
     """Write ``motion`` to ``path`` in ``fmt`` (see :data:`EXPORT_FORMATS`; None: from the suffix)."""
     fmt = export_format_for(path, fmt)
     target = EXPORT_FORMATS[fmt]
-    if options and fmt != "bvh":
-        raise ConfigError(f"options {', '.join(sorted(options))} apply to bvh export only, not {fmt!r}")
+    unknown = sorted(set(options) - set(target.options))
+    if unknown:
+        accepted = ", ".join(target.options) or "none"
+        raise ConfigError(f"option(s) {', '.join(unknown)} do not apply to {fmt!r} export (accepted: {accepted})")
     path = check_output_path(path, overwrite=overwrite)
     return target.write(motion, path, overwrite=overwrite, **options)

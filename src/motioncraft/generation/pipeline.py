@@ -58,10 +58,17 @@ class MotionCraft:
     # -- construction ------------------------------------------------------------------
     @classmethod
     def load(cls, model: str | Path, branches: Sequence[str | Path] = (), *, device: str | torch.device | None = None) -> MotionCraft:
-        """A bundle folder from ``motioncraft fit`` (``.../model``) and branch folders (``.../branch``)."""
+        """A bundle folder from ``motioncraft fit`` (``.../model``) and branch folders (``.../branch``).
+
+        Each may also be a Hugging Face Hub id ``org/name[@revision]`` (see :mod:`motioncraft.checkpoints.hub`).
+        """
         from motioncraft.checkpoints import load_model, read_bundle_config
         from motioncraft.checkpoints.branch import load_branch, read_branch_config
+        from motioncraft.checkpoints.hub import resolve_folder
         from motioncraft.plugins.registry import Registry
+
+        model = resolve_folder(model, what="model")
+        branches = [resolve_folder(b, what="branch") for b in branches]
 
         device = torch.device(device) if device is not None else _default_device()
         folder, config = read_bundle_config(model)

@@ -227,6 +227,20 @@ class Motion:
 
         return render_motion(self, path, **options)
 
+    # ----------------------------------------------------------------- notebooks
+    def _repr_html_(self) -> str:
+        """Jupyter's rich display: an interactive 3D view (orbit, play/pause, scrub); no network needed."""
+        from motioncraft.render.web_viewer import viewer_html
+
+        return viewer_html(self, height=360, title=f"{self.num_frames} frames, {self.seconds:.2f} s at {self.fps:g} fps")
+
+    def show(self, *, video: bool = False, audio: Any = None, height: int = 420) -> None:
+        """Display the motion in a notebook: the 3D view, and with ``video=True`` also an MP4 preview
+        (``audio``: a sound file or ``(samples, rate)`` muxed into it). Needs IPython."""
+        from motioncraft.render.web_viewer import show_motion
+
+        show_motion(self, video=video, audio=audio, height=height)
+
     def __repr__(self) -> str:
         return (
             f"Motion(frames={self.num_frames}, fps={self.fps:g}, seconds={self.seconds:.2f}, "

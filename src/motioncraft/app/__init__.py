@@ -1,0 +1,18 @@
+"""The web app of ``motioncraft serve`` (the ``app`` extra: Gradio): generate and look at motion in a browser.
+
+:mod:`.session` runs requests without any web framework (uploads, generation, files); :mod:`.page` is the
+Gradio page around it. Importing this package imports neither Gradio nor torch.
+"""
+
+from motioncraft._lazy import lazy_exports
+
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "Request": "motioncraft.app.session",
+        "Result": "motioncraft.app.session",
+        "Studio": "motioncraft.app.session",
+        "build_page": "motioncraft.app.page",
+        "launch": "motioncraft.app.page",
+    },
+)
