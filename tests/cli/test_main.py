@@ -38,7 +38,7 @@ def test_help_lists_only_registered_commands_and_imports_no_heavy_module(tmp_pat
         out = io.StringIO()
         with contextlib.redirect_stdout(out):
             rc = main(["--help"])
-        heavy = sorted({m.split(".")[0] for m in sys.modules} & {"torch", "lightning", "librosa", "rich"})
+        heavy = sorted({m.split(".")[0] for m in sys.modules} & {"torch", "lightning", "librosa", "rich", "gradio"})
         print(json.dumps({"rc": rc, "help": out.getvalue(), "heavy": heavy}))
         """
     )

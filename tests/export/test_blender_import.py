@@ -1,4 +1,4 @@
-"""Blender imports our BVH with the right bone count, frames, fps, height and posed joints (skips without Blender)."""
+"""Blender imports our BVH and glTF with the right bones, frames, fps and posed joints (skips without Blender)."""
 
 from __future__ import annotations
 
@@ -10,15 +10,17 @@ from pathlib import Path
 import pytest
 
 from motioncraft.export.bvh import smplx_bvh_skeleton, write_bvh
+from motioncraft.export.gltf import export_gltf
 from motioncraft.skeleton import JOINT_NAMES, joint_positions
 
 SCRIPT = Path(__file__).with_name("blender_import_bvh.py")
+GLTF_SCRIPT = Path(__file__).with_name("blender_import_gltf.py")
 BLENDER = shutil.which("blender")
 
 pytestmark = pytest.mark.skipif(BLENDER is None, reason="Blender is not installed (optional: apt-get install blender)")
 
 
-def _run_blender(bvh: Path, expected: dict, tmp_path: Path) -> subprocess.CompletedProcess:
+def _run_blender(bvh: Path, expected: dict, tmp_path: Path, script: Path = SCRIPT) -> subprocess.CompletedProcess:
     expected_path = tmp_path / "expected.json"
     expected_path.write_text(json.dumps(expected))
     cmd = [
@@ -28,7 +30,7 @@ def _run_blender(bvh: Path, expected: dict, tmp_path: Path) -> subprocess.Comple
         "--python-exit-code",
         "1",
         "--python",
-        str(SCRIPT),
+        str(script),
         "--",
         str(bvh),
         str(expected_path),
@@ -66,3 +68,41 @@ def test_blender_check_fails_on_a_wrong_expectation(tmp_path, make_motion):
     result = _run_blender(bvh, expected, tmp_path)
     assert result.returncode != 0
     assert "action frames 6 != 7" in result.stdout + result.stderr
+
+
+def _skip_without_numpy(result: subprocess.CompletedProcess) -> None:
+    if "No module named 'numpy'" in result.stdout + result.stderr:
+        pytest.skip("Blender's glTF importer needs numpy in Blender's Python (apt-get install python3-numpy)")
+
+
+@pytest.mark.parametrize("mannequin", [False, True], ids=["skeleton", "mannequin"])
+def test_blender_imports_our_gltf(tmp_path, make_motion, mannequin):
+    motion = make_motion(frames=20, fps=30.0, seed=5)
+    glb = export_gltf(motion, tmp_path / "m.glb", mannequin=mannequin)
+    frame = 7
+    expected = {
+        "joints": 55,
+        "frames": motion.num_frames,
+        "fps": motion.fps,
+        "vertices": 24256 if mannequin else 0,
+        "posed": {
+            "frame": frame,
+            "names": list(JOINT_NAMES),
+            "positions": joint_positions(motion.data.double())[frame].tolist(),
+            "tolerance": 1e-3,
+        },
+    }
+    result = _run_blender(glb, expected, tmp_path, GLTF_SCRIPT)
+    _skip_without_numpy(result)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert "MOTIONCRAFT_BLENDER_RESULT" in result.stdout
+
+
+def test_blender_gltf_check_fails_on_a_wrong_expectation(tmp_path, make_motion):
+    motion = make_motion(frames=6, fps=30.0)
+    glb = export_gltf(motion, tmp_path / "m.glb")
+    expected = {"joints": 55, "frames": 7, "fps": 30.0, "vertices": 0}
+    result = _run_blender(glb, expected, tmp_path, GLTF_SCRIPT)
+    _skip_without_numpy(result)
+    assert result.returncode != 0
+    assert "action frames 6 (6 keyed) != 7" in result.stdout + result.stderr

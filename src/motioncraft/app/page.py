@@ -74,12 +74,13 @@ def build_page(studio: Studio, *, max_queue: int = 16, default_steps: int = 50, 
                         seed = gr.Number(label="Seed", value=0, precision=0, elem_id="mc-seed")
                         steps = gr.Slider(1, studio.max_steps, value=min(default_steps, studio.max_steps), step=1,
                                           label="Sampling steps", elem_id="mc-steps")
-                    guidance = [gr.Number(label="Text guidance (blank: the model's schedule)", value=None,
-                                          elem_id="mc-guidance-text")]
+                    # text boxes, not numbers: blank must mean "the model's default" (a number box sends 0)
+                    guidance = [gr.Textbox(label="Text guidance", placeholder="blank: the model's schedule",
+                                           elem_id="mc-guidance-text")]
                     scales = []
                     for name in modalities:
-                        guidance.append(gr.Number(label=f"{name} guidance (blank: default)", value=None,
-                                                  elem_id=f"mc-guidance-{name}"))
+                        guidance.append(gr.Textbox(label=f"{name} guidance", placeholder="blank: the plugin's default",
+                                                   elem_id=f"mc-guidance-{name}"))
                         scales.append(gr.Slider(0.0, 2.0, value=1.0, step=0.05, label=f"{name} branch scale",
                                                 elem_id=f"mc-scale-{name}"))
                     style = gr.Radio(["skeleton", "mannequin"], value="skeleton", label="Video style",

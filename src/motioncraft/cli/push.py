@@ -40,9 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str], api: typing.Any = None) -> int:
     """Run ``motioncraft push``; ``api`` replaces :class:`huggingface_hub.HfApi` (tests)."""
+    args = build_parser().parse_args(argv)
     from motioncraft.checkpoints.hub import find_pushable, parse_hub_id, push_folder
 
-    args = build_parser().parse_args(argv)
     if args.dry_run:
         from motioncraft.checkpoints.branch import read_branch_config
         from motioncraft.checkpoints.bundle import read_bundle_config
