@@ -34,6 +34,11 @@ def wav(tmp_path) -> Path:
     return write_wav(tmp_path / "talk.wav", 1.5)
 
 
+@pytest.fixture
+def long_wav(tmp_path) -> Path:
+    return write_wav(tmp_path / "long.wav", 10.5)
+
+
 @dataclass
 class Server:
     url: str

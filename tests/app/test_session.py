@@ -36,7 +36,7 @@ def test_text_request_writes_every_format(studio):
     assert glb.num_frames == 30 and glb.num_joints == 55 and glb.num_vertices > 0  # mannequin included
     record = json.loads(result.downloads["json"].read_text())
     assert record["seed"] == 3 and record["frames"] == 30 and record["files"]["glb"] == "motion.glb"
-    assert 'class="mc-viewer"' in result.viewer and "<script>" not in result.viewer  # the page has the script
+    assert 'class="mc-viewer"' in result.viewer and "<script" not in result.viewer  # the page has the script
 
 
 def test_speech_request_lasts_as_long_as_the_audio(studio, wav):
@@ -88,3 +88,8 @@ def test_upload_names_cannot_escape_the_upload_folder(studio, wav):
     # a request's input that lies outside the upload folder is copied in before use
     result = studio.generate(Request(text="talk", inputs={"speech": str(wav)}, steps=2))
     assert result.folder.is_relative_to(studio.root)
+
+
+def test_audio_longer_than_the_servers_limit_is_refused(studio, long_wav):
+    with pytest.raises(InputFileError, match=r"long.wav: lasts over 10 s, the longest this server takes"):
+        studio.generate(Request(text="a long talk", inputs={"speech": str(long_wav)}, steps=2))

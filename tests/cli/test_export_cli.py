@@ -130,3 +130,14 @@ def test_works_through_the_dispatcher(tmp_path, motion_file):
     out = tmp_path / "d.npz"
     assert dispatch(["export", str(motion_file), "--out", str(out), "--format", "amass"], commands) == 0
     assert Motion.load(out).meta["source"] == "amass"
+
+
+def test_glb_and_gltf_with_the_mannequin(tmp_path, motion_file, capsys):
+    from motioncraft.export import read_gltf
+
+    assert main([str(motion_file), "--out", str(tmp_path / "m.glb")]) == 0
+    assert read_gltf(tmp_path / "m.glb").num_frames == 8 and read_gltf(tmp_path / "m.glb").num_vertices == 0
+    assert main([str(motion_file), "--out", str(tmp_path / "m.gltf"), "--mannequin"]) == 0
+    assert read_gltf(tmp_path / "m.gltf").num_vertices > 20000
+    code, err = _guarded([str(motion_file), "--out", str(tmp_path / "m.bvh"), "--mannequin"], capsys)
+    assert code == 2 and "--mannequin applies to glb/gltf export only" in err and not (tmp_path / "m.bvh").exists()

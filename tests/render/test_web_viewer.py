@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import html
 import json
 import re
 import sys
@@ -27,9 +28,9 @@ def _motion(frames: int = 10) -> Motion:
     return Motion(data, 30.0)
 
 
-def _payload_of(html: str) -> dict:
-    match = re.search(r'<script type="application/json" class="mc-viewer-data">(.*?)</script>', html, re.S)
-    return json.loads(match.group(1))
+def _payload_of(text: str) -> dict:
+    match = re.search(r'data-motion="([^"]*)"', text)
+    return json.loads(html.unescape(match.group(1)))
 
 
 def test_payload_carries_the_posed_joints():
@@ -44,19 +45,19 @@ def test_payload_carries_the_posed_joints():
 
 def test_html_is_self_contained_and_escapes_its_data():
     motion = _motion()
-    html = viewer_html(motion, title="</script><b>x</b>")
-    assert 'class="mc-viewer"' in html and "<canvas" in html and 'class="mc-play"' in html and 'class="mc-scrub"' in html
-    assert html.endswith(f"<script>{viewer_script()}</script>")
-    assert "&lt;/script&gt;&lt;b&gt;" in html  # the title is text, not markup
-    assert not re.search(r"https?://", html), "the viewer must not load anything from the network"
-    assert _payload_of(html)["frames"] == 10
+    text = viewer_html(motion, title="</script><b>x</b>")
+    assert 'class="mc-viewer"' in text and "<canvas" in text and 'class="mc-play"' in text and 'class="mc-scrub"' in text
+    assert text.endswith(f"<script>{viewer_script()}</script>")
+    assert "&lt;/script&gt;&lt;b&gt;" in text  # the title is text, not markup
+    assert not re.search(r"https?://", text), "the viewer must not load anything from the network"
+    assert _payload_of(text)["frames"] == 10
     assert "<script>" not in viewer_html(motion, include_script=False)
 
 
 def test_motion_shows_itself_in_notebooks(monkeypatch):
     motion = _motion()
-    html = motion._repr_html_()
-    assert 'class="mc-viewer"' in html and "MotionCraftViewer" in html and "10 frames, 0.33 s" in html
+    rich = motion._repr_html_()
+    assert 'class="mc-viewer"' in rich and "MotionCraftViewer" in rich and "10 frames, 0.33 s" in rich
     shown = []
     display = types.ModuleType("IPython.display")
     display.HTML = lambda text: ("HTML", text)

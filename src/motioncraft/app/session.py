@@ -86,11 +86,12 @@ class Studio:
 
     def is_audio(self, modality: str) -> bool:
         """Whether ``modality`` takes audio (upload or microphone) rather than another file."""
+        from motioncraft.errors import PluginError
         from motioncraft.plugins.registry import Registry
 
         try:
             suffixes = Registry.discover().get(modality).input_suffixes
-        except Exception:  # a broken plugin: offer a plain file input
+        except PluginError:  # a broken plugin: offer a plain file input
             return False
         return not suffixes or any(s.lower() in AUDIO_SUFFIXES for s in suffixes)
 
@@ -140,7 +141,8 @@ class Studio:
         if seconds is not None and seconds > self.max_seconds:
             raise ConfigError(f"this server generates at most {self.max_seconds:g} s of motion, {seconds:g} s asked")
         for path in inputs.values():
-            _check_audio_length(path, self.max_seconds) if path.suffix.lower() in AUDIO_SUFFIXES else None
+            if path.suffix.lower() in AUDIO_SUFFIXES:
+                _check_audio_length(path, self.max_seconds)
         motion = self.pipeline.generate(
             texts, conditions=inputs, seconds=seconds, at=at, seed=int(request.seed), steps=int(request.steps),
             guidance=dict(request.guidance) or None, scales=dict(request.scales) or None, progress=progress,
@@ -174,13 +176,19 @@ class Studio:
         return resolved if resolved.is_relative_to(self.uploads) else self.store_upload(resolved)
 
 
-def _check_audio_length(path: Path, max_seconds: float) -> None:
-    from motioncraft.audio import load_audio
+def _check_audio_length(path: Path, max_seconds: float, rate: int = 8000) -> None:
+    """Decode ``path`` block by block (memory independent of its length) and refuse it past ``max_seconds``."""
+    from motioncraft.audio import iter_audio
 
-    samples, rate = load_audio(path, target_sr=8000, max_seconds=None)
-    if len(samples) / rate > max_seconds + 1e-6:
-        raise InputFileError(f"lasts {len(samples) / rate:.1f} s; this server takes at most {max_seconds:g} s",
-                             path=path.name)
+    blocks = iter_audio(path, target_sr=rate, max_seconds=None)
+    total = 0
+    try:
+        for block in blocks:
+            total += len(block)
+            if total / rate > max_seconds + 1e-6:
+                raise InputFileError(f"lasts over {max_seconds:g} s, the longest this server takes", path=path.name)
+    finally:
+        blocks.close()
 
 
 def _record(path: Path, motion: Any, request: Request, inputs: Mapping[str, Path], files: Mapping[str, Path]) -> Path:

@@ -216,7 +216,10 @@ class Motion:
         return load_motion(path, convention=convention)
 
     def export(self, path: str | Path, fmt: str | None = None, *, overwrite: bool = False, **options: Any) -> Path:
-        """Write as ``fmt`` (``mc``, ``amass``, ``beat2`` npz or ``bvh``; None: from the suffix)."""
+        """Write as ``fmt`` (``mc``, ``amass``, ``beat2`` npz, ``bvh``, ``glb`` or ``gltf``; None: from the suffix).
+
+        Options go to the writer, e.g. ``unit="cm"`` for BVH or ``mannequin=True`` for glTF.
+        """
         from motioncraft.export import export_motion
 
         return export_motion(self, path, fmt, overwrite=overwrite, **options)

@@ -69,15 +69,16 @@ def viewer_payload(motion: Motion) -> dict[str, Any]:
 
 
 def viewer_html(motion: Motion, *, height: int = 420, include_script: bool = True, title: str | None = None) -> str:
-    """A self-contained ``<div class="mc-viewer">`` for ``motion``; with ``include_script`` the viewer's script
-    follows it (notebooks); pages that load :func:`viewer_script` once in their head pass ``False``."""
-    payload = json.dumps(viewer_payload(motion), separators=(",", ":")).replace("</", "<\\/")
+    """A self-contained ``<div class="mc-viewer">`` for ``motion`` (its data in the ``data-motion`` attribute);
+    with ``include_script`` the viewer's script follows it (notebooks); pages that load :func:`viewer_script`
+    once in their head pass ``False``."""
+    payload = html.escape(json.dumps(viewer_payload(motion), separators=(",", ":")), quote=True)
     element = f"mc-viewer-{uuid.uuid4().hex[:12]}"
     caption = f'<span class="mc-title">{html.escape(title)}</span>' if title else ""
     button = ("padding:2px 10px;border:1px solid #bbb;border-radius:4px;background:#fff;cursor:pointer;"
               "font:14px sans-serif;color:#222")
     parts = [
-        f'<div class="mc-viewer" id="{element}" tabindex="0" '
+        f'<div class="mc-viewer" id="{element}" tabindex="0" data-motion="{payload}" '
         'style="font:13px sans-serif;color:#222;max-width:100%;outline:none">',
         f'<canvas class="mc-canvas" style="width:100%;height:{int(height)}px;display:block;border-radius:6px;'
         'touch-action:none;cursor:grab" aria-label="3D view of the motion: drag to orbit"></canvas>',
@@ -89,7 +90,6 @@ def viewer_html(motion: Motion, *, height: int = 420, include_script: bool = Tru
         f'<button type="button" class="mc-zoom" data-zoom="out" style="{button}" aria-label="zoom out">−</button>',
         caption,
         "</div>",
-        f'<script type="application/json" class="mc-viewer-data">{payload}</script>',
         "</div>",
     ]
     if include_script:

@@ -1,7 +1,7 @@
 /* MotionCraft motion viewer: an animated SMPL-X skeleton (fingers included) you can orbit, play, pause and scrub.
  *
- * No dependencies and no network: the page (or notebook cell) embeds this script and, in each
- * <div class="mc-viewer">, a <script type="application/json" class="mc-viewer-data"> payload made by
+ * No dependencies and no network: the page (or notebook cell) embeds this script and each
+ * <div class="mc-viewer" data-motion="{...}"> carries its JSON payload, made by
  * motioncraft.render.web_viewer (world joint positions per frame, parents, fps, floor height). The
  * skeleton is ~54 line segments, drawn on a 2D canvas with a perspective camera, so it needs no WebGL and
  * runs in headless browsers, notebooks and remote desktops alike.
@@ -22,11 +22,9 @@
   }
 
   function mount(el) {
-    if (el.dataset.mcMounted) return;
-    var holder = el.querySelector("script.mc-viewer-data");
-    if (!holder) return;
+    if (el.dataset.mcMounted || !el.dataset.motion) return;
     el.dataset.mcMounted = "1";
-    var data = JSON.parse(holder.textContent);
+    var data = JSON.parse(el.dataset.motion);
     var pos = decode(data.positions), J = data.parents.length, F = data.frames, fps = data.fps;
     var canvas = el.querySelector("canvas.mc-canvas");
     var button = el.querySelector("button.mc-play");
