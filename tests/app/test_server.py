@@ -22,9 +22,17 @@ def _args(text: str, *, speech=None, seconds: float | None = 0.5, seed: int = 0)
 
 
 @pytest.fixture(scope="module")
-def client(server, tmp_path_factory):
-    return Client(server.url, verbose=False, analytics_enabled=False, max_workers=REQUESTS,
-                  download_files=str(tmp_path_factory.mktemp("client-downloads")))
+def client(server):
+    # results stay on the server (their paths are checked); generous HTTP timeouts for a busy machine
+    return Client(server.url, verbose=False, analytics_enabled=False, max_workers=REQUESTS, download_files=False,
+                  httpx_kwargs={"timeout": 120})
+
+
+def _server_path(value) -> Path:
+    """The server-side path of a file output (a FileData dict; a video's is nested under "video")."""
+    if isinstance(value, dict):
+        return Path(value["video"]["path"] if "video" in value else value["path"])
+    return Path(value)
 
 
 def test_concurrent_requests_queue_and_all_complete(server, client):
@@ -50,7 +58,9 @@ def test_concurrent_requests_queue_and_all_complete(server, client):
         watcher.join(timeout=5)
     statuses = [r[3] for r in results]
     assert all(s.startswith("Generated 0.50 s (15 frames") for s in statuses), statuses
-    assert len({Path(r[1]).parent.name for r in results}) == REQUESTS  # each its own result folder
+    videos = [_server_path(r[1]).resolve() for r in results]
+    assert len({v.parent for v in videos}) == REQUESTS  # each request its own video
+    assert all(v.is_relative_to(server.workdir.resolve()) for v in videos)
     assert max(ranks, default=0) >= 1, "no request was ever seen waiting in the queue"
     assert "Traceback" not in server.log_text()
 

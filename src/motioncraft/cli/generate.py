@@ -19,8 +19,9 @@ from motioncraft.cli.errors import PROG
 from motioncraft.errors import ConfigError, OutputExistsError
 
 #: output formats and the file each writes
-FORMATS = {"npz": "SMPL-X npz (--npz-convention)", "bvh": "BVH with fingers", "glb": "glTF binary (skeleton; mannequin with --style mannequin)",
-           "mp4": "skeleton video (+audio)", "gif": "animated GIF"}
+FORMATS = {"npz": "SMPL-X npz (--npz-convention)", "bvh": "BVH with fingers",
+           "glb": "glTF binary (skeleton; + mannequin mesh with --style mannequin)", "mp4": "skeleton video (+audio)",
+           "gif": "animated GIF"}
 
 
 def build_parser() -> argparse.ArgumentParser:
