@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-#: the server gets this long to import Gradio and torch and load the model on a busy 2-core machine
-START_TIMEOUT = 180.0
+#: the server gets this long to import Gradio and torch and load the model (minutes on an overloaded 2-core machine)
+START_TIMEOUT = 600.0
 
 
 def write_wav(path: Path, seconds: float, rate: int = 16000) -> Path:
