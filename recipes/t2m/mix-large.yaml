@@ -20,6 +20,16 @@ data:
       - data/mcbench/beat2
       - data/mcbench/finedance
     task: t2m
+    # Mixed sampling: the authors' choice. The paper does not say how the datasets are mixed; the authors' code
+    # (github.com/cure-lab/MotionCraft, configs/_base_/datasets/motionx_mix_bs128.py) repeats HumanML3D 100x per
+    # clip, FineDance 2000x per song and BEAT2 100x per 64-frame window cut every 20 frames (5 draws per frame).
+    # Each draw is one 40-196-frame crop. Other choices: sampling: items (one crop per sequence per epoch),
+    # sequence or frame. The authors used BEAT2 speaker 2 only ('data build beat2 --speakers 2').
+    sampling: weighted
+    weights:
+      humanml3d: {rate: 100, per: sequence}
+      beat2: {rate: 5, per: frame}
+      finedance: {rate: 2000, per: sequence}
     batch_size: 64
     min_frames: 40
     max_frames: 196

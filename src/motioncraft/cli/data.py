@@ -95,9 +95,12 @@ def _dataset_name(argv: list[str]) -> str | None:
 
 
 def _add_builder_options(group: argparse._ArgumentGroup, fn: Callable[..., Any]) -> list[str]:
-    """Add ``--name`` options for ``fn``'s own keyword parameters; returns their parameter names."""
+    """Add ``--name`` options for ``fn``'s own keyword parameters; returns their parameter names.
+
+    A parameter annotated ``Annotated[type, "help text"]`` gets that help text.
+    """
     try:
-        hints = typing.get_type_hints(fn)
+        hints = typing.get_type_hints(fn, include_extras=True)
     except Exception:  # unresolvable annotations: fall back to strings
         hints = {}
     names = []
@@ -105,9 +108,13 @@ def _add_builder_options(group: argparse._ArgumentGroup, fn: Callable[..., Any])
         if p.name in _COMMON or p.kind not in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD):
             continue
         flag = "--" + p.name.replace("_", "-")
-        typ = _scalar_type(hints.get(p.name, str))
+        hint = hints.get(p.name, str)
+        about = next((m for m in getattr(hint, "__metadata__", ()) if isinstance(m, str)), "")
+        typ = _scalar_type(getattr(hint, "__origin__", hint) if about else hint)
         required = p.default is inspect.Parameter.empty
         default = None if required else p.default
+        shown = "" if default in ("", None) else f"(default: {default})"
+        text = " ".join(t for t in (about, shown) if t)
         if typ is bool:
             group.add_argument(
                 flag,
@@ -115,7 +122,7 @@ def _add_builder_options(group: argparse._ArgumentGroup, fn: Callable[..., Any])
                 action=argparse.BooleanOptionalAction,
                 default=default,
                 required=required,
-                help=f"(default: {default})",
+                help=text,
             )
         else:
             group.add_argument(
@@ -125,7 +132,7 @@ def _add_builder_options(group: argparse._ArgumentGroup, fn: Callable[..., Any])
                 default=default,
                 required=required,
                 metavar=p.name.upper(),
-                help=f"(default: {default})",
+                help=text,
             )
         names.append(p.name)
     return names
@@ -177,10 +184,22 @@ def _run_build(args: argparse.Namespace) -> int:
         raise
     from motioncraft.data.store import MotionStore
 
-    summary = MotionStore.open(out).summary()
-    total = summary["counts"]["total"]
+    store = MotionStore.open(out)
+    total = store.summary()["counts"]["total"]
     print(f"built {out}: {total['sequences']} sequences, {total['minutes']:.1f} minutes of motion")
+    _print_conversion_report(store.manifest.get("conversion"))
     return 0
+
+
+def _print_conversion_report(report: Any, limit: int = 5) -> None:
+    """What a converter skipped or noted (the manifest's ``conversion``): one line per reason, a few examples."""
+    if not isinstance(report, dict) or not report.get("counts"):
+        return
+    print("skipped or noted (full lists in manifest.json under 'conversion'):")
+    for reason, count in report["counts"].items():
+        examples = [str(x) for x in report.get(reason, [])][:limit]
+        more = f" (+{count - len(examples)} more)" if examples and count > len(examples) else ""
+        print(f"  {reason.replace('_', ' ')}: {count}" + (f" — {'; '.join(examples)}{more}" if examples else ""))
 
 
 def _run_info(args: argparse.Namespace) -> int:

@@ -24,6 +24,7 @@ BUILDERS: MappingProxyType[str, str] = MappingProxyType(
         "humanml3d": "motioncraft.data.converters.humanml3d:build",
         "beat2": "motioncraft.data.converters.beat2:build",
         "finedance": "motioncraft.data.converters.finedance:build",
+        "folder": "motioncraft.data.converters.folder:build",
         "mix": "motioncraft.data.builders:build_mix",
     }
 )

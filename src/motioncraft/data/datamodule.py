@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import ConcatDataset, DataLoader, Dataset, Sampler
+from torch.utils.data import ConcatDataset, DataLoader, Dataset, DistributedSampler, Sampler
 
 from motioncraft.data.stats import Normalizer, Stats
 from motioncraft.data.store import SPLITS, MotionStore
@@ -17,6 +18,21 @@ from motioncraft.data.windows import FixedWindows, TextMotionWindows, collate
 from motioncraft.errors import ConfigError
 
 Task = Literal["t2m", "s2g", "m2d"]
+#: How training items are drawn (see :class:`MotionDataModule`).
+Sampling = Literal["items", "sequence", "frame", "weighted"]
+SAMPLING_MODES: tuple[str, ...] = ("items", "sequence", "frame", "weighted")
+
+
+@dataclass(frozen=True)
+class DatasetWeight:
+    """How often ``weighted`` sampling draws one dataset's sequences: ``rate`` draws per sequence or per frame.
+
+    The rates of all datasets are relative: ``{per: sequence, rate: 100}`` next to ``{per: sequence, rate: 2000}``
+    draws each sequence of the second dataset 20 times as often as one of the first, whatever their sizes.
+    """
+
+    rate: float
+    per: Literal["sequence", "frame"] = "sequence"
 
 #: Per task: the condition modality it needs and its default (window, stride) (DESIGN.md §6).
 TASK_DEFAULTS: dict[str, tuple[str | None, int, int]] = {
@@ -37,8 +53,9 @@ class MotionDataModule(L.LightningDataModule):
     On one device the training order and every item's random crop depend only on ``seed`` and the epoch
     (:class:`ResumableShuffle`), and checkpoints record how far into its epoch a run got
     (:class:`ResumableLoader`), so a run resumed from a mid-epoch checkpoint sees exactly the batches an
-    uninterrupted run would have seen. Under DDP
-    Lightning's ``DistributedSampler`` orders the data (seeded by epoch; a mid-epoch resume restarts the epoch).
+    uninterrupted run would have seen. Under DDP the ``items`` order comes from Lightning's
+    ``DistributedSampler`` (seeded by epoch; a mid-epoch resume restarts the epoch); the other modes split the
+    same seeded draws between the ranks and resume exactly.
     """
 
     def __init__(
@@ -56,6 +73,8 @@ class MotionDataModule(L.LightningDataModule):
         persistent_workers: bool | None = None,
         pin_memory: bool = False,
         drop_last: bool = False,
+        sampling: Sampling = "items",
+        weights: Mapping[str, float | DatasetWeight] | None = None,
     ):
         super().__init__()
         if task not in TASK_DEFAULTS:
@@ -81,6 +100,12 @@ class MotionDataModule(L.LightningDataModule):
         )
         self.pin_memory = pin_memory
         self.drop_last = drop_last
+        if sampling not in SAMPLING_MODES:
+            raise ConfigError(f"unknown sampling {sampling!r}; expected one of {', '.join(SAMPLING_MODES)}")
+        if (sampling == "weighted") != (weights is not None):
+            raise ConfigError("weights go with sampling='weighted' (and it needs them: one per dataset name)")
+        self.sampling = sampling
+        self.weights = None if weights is None else {str(k): _dataset_weight(k, v) for k, v in weights.items()}
         self.stores: list[MotionStore] = []
         self.stats: Stats | None = None
         self.normalizer: Normalizer | None = None
@@ -104,10 +129,34 @@ class MotionDataModule(L.LightningDataModule):
                 raise ConfigError(
                     f"the datasets store {self.modality!r} features at different rates/dims: {sorted(rates)}"
                 )
+        if self.weights is not None:
+            names = [s.name for s in stores]
+            missing, unknown = sorted(set(names) - set(self.weights)), sorted(set(self.weights) - set(names))
+            if missing or unknown or len(set(names)) != len(names):
+                raise ConfigError(
+                    f"weights must name each dataset once; datasets: {', '.join(names)}; weights: "
+                    f"{', '.join(self.weights)}" + (f" (missing {', '.join(missing)})" if missing else "")
+                )
         self.stats = stores[0].stats if len(stores) == 1 else Stats.combine([s.stats for s in stores])
         self.normalizer = Normalizer.from_stats(self.stats)
         self.stores = stores
         self._datasets = {split: self._make(split) for split in SPLITS}
+
+    def item_weights(self, split: str = "train") -> np.ndarray | None:
+        """Relative draw weight of every item of ``split`` under ``sampling``; None when all are drawn once."""
+        self._require_setup()
+        ds = self._datasets[split]
+        parts = ds.datasets if isinstance(ds, ConcatDataset) else [ds]
+        if self.sampling == "items":
+            return None
+        out = []
+        for store, part in zip(self.stores, parts, strict=True):
+            frames, per_sequence = _item_sequences(part)
+            rule = (self.weights or {}).get(store.name, DatasetWeight(1.0, self.sampling))  # type: ignore[arg-type]
+            unit = frames if rule.per == "frame" else np.ones_like(frames)
+            out.append(rule.rate * unit / per_sequence)
+        weights = np.concatenate(out) if out else np.zeros(0)
+        return None if weights.size and np.all(weights == weights[0]) else weights
 
     def _make(self, split: str) -> Dataset:
         parts: list[Dataset] = []
@@ -148,9 +197,18 @@ class MotionDataModule(L.LightningDataModule):
             kwargs["persistent_workers"] = self.persistent_workers
         trainer = self.trainer
         loader_class = DataLoader
-        if shuffle and (trainer is None or trainer.world_size == 1):
-            self._train_sampler = ResumableShuffle(len(ds), self.seed, self.batch_size, drop_last=self.drop_last)
-            ds, shuffle, kwargs["sampler"] = SeededItems(ds), False, self._train_sampler
+        world, rank = (1, 0) if trainer is None else (trainer.world_size, trainer.global_rank)
+        weights = self.item_weights(split) if shuffle else None
+        if shuffle and (world == 1 or weights is not None):
+            if weights is None:
+                sampler = ResumableShuffle(len(ds), self.seed, self.batch_size, drop_last=self.drop_last)
+            else:
+                cls = WeightedShuffle if world == 1 else DistributedWeightedShuffle
+                sampler = cls(
+                    weights, self.seed, self.batch_size, drop_last=self.drop_last, num_replicas=world, rank=rank
+                )
+            self._train_sampler = sampler
+            ds, shuffle, kwargs["sampler"] = SeededItems(ds), False, sampler
             loader_class = ResumableLoader
         return loader_class(
             ds,
@@ -229,9 +287,71 @@ class ResumableShuffle(Sampler[tuple[int, int]]):
     def __iter__(self) -> Iterator[tuple[int, int]]:
         skip, self._skip = self._skip * self.batch_size, 0
         generator = torch.Generator().manual_seed(mix_seeds(self.seed, self.epoch))
-        order = torch.randperm(self.size, generator=generator)
-        item_seeds = torch.randint(0, 2**62, (self.size,), generator=generator)
+        order, item_seeds = self._epoch_items(generator)
         yield from zip(order[skip:].tolist(), item_seeds[skip:].tolist(), strict=True)
+
+    def _epoch_items(self, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """The epoch's item indices and the seed of each, drawn from ``generator``."""
+        order = torch.randperm(self.size, generator=generator)
+        return order, torch.randint(0, 2**62, (self.size,), generator=generator)
+
+
+class WeightedShuffle(ResumableShuffle):
+    """:class:`ResumableShuffle` over weighted draws: an epoch of ``len(weights)`` draws, item ``i`` about
+    ``len(weights) * weights[i] / sum(weights)`` times, shuffled.
+
+    Counts come from systematic sampling with one uniform offset per epoch (each item's count is the floor or
+    the ceiling of its expected count, and the total is exact). With ``num_replicas > 1`` every rank computes
+    the same draws (same seed and epoch), pads them to a multiple of the world size by repeating the first
+    ones, and keeps every ``num_replicas``-th from position ``rank``.
+    """
+
+    def __init__(
+        self,
+        weights: Sequence[float] | np.ndarray,
+        seed: int,
+        batch_size: int,
+        *,
+        drop_last: bool = False,
+        num_replicas: int = 1,
+        rank: int = 0,
+    ):
+        w = np.asarray(weights, dtype=np.float64)
+        if w.ndim != 1 or w.size == 0 or not np.isfinite(w).all() or (w < 0).any() or w.sum() <= 0:
+            raise ConfigError("sampling weights must be finite, non-negative and not all zero")
+        if not 0 <= rank < num_replicas:
+            raise ConfigError(f"rank {rank} is not in 0..{num_replicas - 1}")
+        self.weights, self.num_replicas, self.rank = w, num_replicas, rank
+        self.num_samples = -(-w.size // num_replicas)  # draws per rank and epoch
+        super().__init__(self.num_samples, seed, batch_size, drop_last=drop_last)
+        self.shuffle = True  # read by tools that inspect a DistributedSampler
+
+    def draws(self, generator: torch.Generator) -> torch.Tensor:
+        """All ranks' draws of one epoch (item indices, shuffled)."""
+        total = self.weights.size
+        cum = np.cumsum(self.weights)
+        cum = cum * (total / cum[-1])
+        cum[-1] = total
+        offset = float(torch.rand((), generator=generator, dtype=torch.float64))
+        edges = np.floor(np.concatenate([[0.0], cum]) + offset)
+        counts = (edges[1:] - edges[:-1]).astype(np.int64)
+        drawn = torch.from_numpy(np.repeat(np.arange(total), counts))
+        return drawn[torch.randperm(drawn.numel(), generator=generator)]
+
+    def _epoch_items(self, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        drawn = self.draws(generator)
+        seeds = torch.randint(0, 2**62, (drawn.numel(),), generator=generator)
+        padded = self.num_samples * self.num_replicas
+        if padded > drawn.numel():
+            extra = padded - drawn.numel()
+            drawn, seeds = torch.cat([drawn, drawn[:extra]]), torch.cat([seeds, seeds[:extra]])
+        mine = slice(self.rank, padded, self.num_replicas)
+        return drawn[mine], seeds[mine]
+
+
+class DistributedWeightedShuffle(WeightedShuffle, DistributedSampler):
+    """:class:`WeightedShuffle` for DDP: a ``DistributedSampler`` to Lightning, so it is used as is (each rank
+    already draws its own share) instead of being wrapped in another distributed sampler."""
 
 
 class SeededItems(Dataset):
@@ -254,6 +374,33 @@ class SeededItems(Dataset):
             return self.dataset[index]
         finally:
             torch.set_rng_state(state)
+
+
+def _dataset_weight(name: str, value: Any) -> DatasetWeight:
+    if isinstance(value, DatasetWeight):
+        rule = value
+    elif isinstance(value, Mapping):
+        try:
+            rule = DatasetWeight(**value)
+        except TypeError as exc:
+            raise ConfigError(f"weights[{name!r}] must be a number or {{rate, per}}: {exc}") from None
+    elif isinstance(value, int | float) and not isinstance(value, bool):
+        rule = DatasetWeight(float(value))
+    else:
+        raise ConfigError(f"weights[{name!r}] must be a number or {{rate, per}}, got {value!r}")
+    if not (rule.rate >= 0 and np.isfinite(rule.rate)) or rule.per not in ("sequence", "frame"):
+        raise ConfigError(f"weights[{name!r}]: rate must be >= 0 and per 'sequence' or 'frame', got {rule}")
+    return rule
+
+
+def _item_sequences(ds: Dataset) -> tuple[np.ndarray, np.ndarray]:
+    """Per item of a windows dataset: its sequence's frame count and how many items that sequence has."""
+    sequences = ds.sequences  # type: ignore[attr-defined]
+    frames = np.asarray([s.num_frames for s in sequences], dtype=np.float64)
+    if isinstance(ds, FixedWindows):
+        counts = (frames.astype(np.int64) - ds.window) // ds.stride + 1
+        return np.repeat(frames, counts), np.repeat(counts, counts).astype(np.float64)
+    return frames, np.ones_like(frames)
 
 
 def mix_seeds(*values: int) -> int:

@@ -2,7 +2,8 @@
 
 - :mod:`.humanml3d`: HumanML3D texts over AMASS SMPL-X motions (text-to-motion);
 - :mod:`.beat2`: BEAT2 speech, SMPL-X + FLAME motion and transcripts (speech-to-gesture);
-- :mod:`.finedance`: FineDance dances, music and genre labels (music-to-dance).
+- :mod:`.finedance`: FineDance dances, music and genre labels (music-to-dance);
+- :mod:`.folder`: a folder of the user's own motion files (npz, SMPL-X BVH) with captions and audio.
 
 Each module documents the source layout it expects and has a ``build(out_dir, *, src, ...)`` function
 registered in :data:`motioncraft.data.builders.BUILDERS`. All of them check the whole source copy first and
@@ -14,4 +15,4 @@ them ships with MotionCraft. Modules import lazily: importing this package loads
 
 from __future__ import annotations
 
-CONVERTERS: tuple[str, ...] = ("humanml3d", "beat2", "finedance")
+CONVERTERS: tuple[str, ...] = ("humanml3d", "beat2", "finedance", "folder")
