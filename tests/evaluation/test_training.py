@@ -135,6 +135,28 @@ def test_fit_logs_r_precision_installs_statistics_and_exports(tmp_path, fake_tex
     assert loaded.checksum == module.model.checksum
 
 
+def test_a_small_validation_split_still_logs_the_checkpoint_metric(tmp_path, fake_text):
+    """With fewer than 32 validation pairs R-Precision cannot be computed; ``val/top3`` is logged as NaN so a
+    recipe's ``ModelCheckpoint(monitor="val/top3")`` (eval/mcbench) keeps working instead of crashing."""
+    import lightning as L
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    from motioncraft.data.datamodule import MotionDataModule
+
+    data = write_dataset(tmp_path / "data", train=4, val=3)
+    module = EvaluatorModule(text_backend="fake", lr=1e-3, **TINY)
+    datamodule = MotionDataModule(str(data), task="t2m", batch_size=2, min_frames=32, max_frames=48)
+    checkpoint = ModelCheckpoint(dirpath=tmp_path / "ckpt", monitor="val/top3", mode="max", save_top_k=1)
+    trainer = L.Trainer(
+        max_steps=2, accelerator="cpu", logger=False, enable_progress_bar=False, enable_model_summary=False,
+        num_sanity_val_steps=0, val_check_interval=2, callbacks=[checkpoint], default_root_dir=str(tmp_path),
+    )  # fmt: skip
+    with pytest.warns(UserWarning, match="R-Precision skipped: 3 validation pairs"):
+        trainer.fit(module, datamodule=datamodule)
+    assert math.isnan(float(trainer.callback_metrics["val/top3"]))
+    assert checkpoint.best_model_path
+
+
 def test_core_eval_recipes_parse(tmp_path, fake_text, monkeypatch):
     from motioncraft.data.datamodule import MotionDataModule
     from motioncraft.training.lightning_cli import validate_recipe

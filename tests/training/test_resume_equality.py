@@ -45,12 +45,14 @@ def _dataset(out: Path, num: int = 10) -> Path:
     return out
 
 
-def _recipe(tmp_path: Path, name: str, dataset: Path) -> tuple[Path, Path]:
+def _recipe(tmp_path: Path, name: str, dataset: Path, sampling: str = "items") -> tuple[Path, Path]:
     from motioncraft.recipes import find_recipe, read_yaml_mapping
 
     recipe = read_yaml_mapping(find_recipe("t2m/tiny-synth"))  # cond_dropout 0.1, dropout 0.1, grad clipping
     recipe["model"]["init_args"].update({"backbone": dict(TINY_BACKBONE), **TINY_TEXT, "warmup_steps": 1})
-    recipe["data"]["init_args"].update({"data_dir": str(dataset), "batch_size": 4, "min_frames": 40, "max_frames": 56})
+    recipe["data"]["init_args"].update(
+        {"data_dir": str(dataset), "batch_size": 4, "min_frames": 40, "max_frames": 56, "sampling": sampling}
+    )
     root = tmp_path / name
     recipe["trainer"].update(
         {"max_steps": 6, "default_root_dir": str(root), "val_check_interval": 2, "log_every_n_steps": 1,
@@ -67,12 +69,13 @@ def _recipe(tmp_path: Path, name: str, dataset: Path) -> tuple[Path, Path]:
     return path, root
 
 
-def test_interrupted_and_resumed_fit_reaches_the_same_weights(tmp_path, monkeypatch):
+@pytest.mark.parametrize("sampling", ["items", "frame"])  # frame: weighted draws (sequences of 48-63 frames)
+def test_interrupted_and_resumed_fit_reaches_the_same_weights(tmp_path, monkeypatch, sampling):
     dataset = _dataset(tmp_path / "data")  # 8 train items in batches of 4: step 3 is mid-epoch
-    straight, straight_root = _recipe(tmp_path, "straight", dataset)
+    straight, straight_root = _recipe(tmp_path, "straight", dataset, sampling)
     assert run("fit", ["--recipe", str(straight)]) == 0
 
-    interrupted, root = _recipe(tmp_path, "interrupted", dataset)
+    interrupted, root = _recipe(tmp_path, "interrupted", dataset, sampling)
     original = TextToMotion.training_step
 
     def crash_at_step_3(self, batch, batch_idx):

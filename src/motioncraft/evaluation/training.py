@@ -118,7 +118,8 @@ class EvaluatorModule(L.LightningModule):
     Sizes default to TMR's (latent 256, feed-forward 1024, 6 layers, 4 heads, dropout 0.1; AdamW 1e-4). Items
     without a caption are left out of a batch. Validation logs the loss terms and, over the whole validation
     split, R-Precision top-1/2/3 (batches of 32) and MM-Dist of the ground-truth pairs (``val/top3`` etc.);
-    with fewer than 32 validation pairs R-Precision is skipped with a warning.
+    with fewer than 32 validation pairs R-Precision is skipped with a warning and logged as NaN (a checkpoint
+    monitoring ``val/top3`` then ranks such a validation last instead of failing).
     """
 
     def __init__(
@@ -249,6 +250,8 @@ class EvaluatorModule(L.LightningModule):
                     UserWarning,
                     stacklevel=2,
                 )
+                for k in range(1, self.val_rprecision.top_k + 1):  # NaN, so checkpoint monitors find their key
+                    self.log(f"val/top{k}", torch.tensor(float("nan")), prog_bar=k == 3)
         self.val_rprecision.reset()
         self.val_mm_dist.reset()
 

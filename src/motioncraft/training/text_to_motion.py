@@ -44,6 +44,8 @@ class TextToMotion(SeededSteps, DiffusionTraining):
     backbone (tiny, small, small-deep, medium, large); ``backbone`` overrides single fields of it
     (e.g. ``{static_graph: false}`` for the ablations). Optimiser: Adam with a cosine decay from ``lr``
     to ``min_lr`` over the run (the paper's 2e-4 → 2e-5), after ``warmup_steps`` of linear warm-up.
+    ``text_backend_options`` go to the text backend, e.g. ``{name_or_path: /models/clip-vit-base-patch32}`` for
+    CLIP weights in a local folder instead of the Hugging Face cache.
     """
 
     def __init__(
@@ -65,6 +67,7 @@ class TextToMotion(SeededSteps, DiffusionTraining):
         weight_decay: float = 0.0,
         warmup_steps: int = 0,
         aux_loss_weight: float = 0.01,
+        text_backend_options: dict[str, Any] | None = None,
     ):
         super().__init__()
         if not 0.0 <= cond_dropout < 1.0:
@@ -74,7 +77,7 @@ class TextToMotion(SeededSteps, DiffusionTraining):
         self.save_hyperparameters()
         config = BackboneConfig.named(size, **dict(backbone or {}))
         text = {
-            "backend": {"name": text_backend},
+            "backend": {"name": text_backend, **dict(text_backend_options or {})},
             "width": text_width,
             "num_layers": text_layers,
             "num_heads": text_heads,
