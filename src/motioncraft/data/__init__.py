@@ -21,6 +21,7 @@ _LAZY = {
     "ModalityWindows": "motioncraft.data.windows",
     "collate": "motioncraft.data.windows",
     "MotionDataModule": "motioncraft.data.datamodule",
+    "DatasetWeight": "motioncraft.data.datamodule",
     "BUILDERS": "motioncraft.data.builders",
     "load_builder": "motioncraft.data.builders",
     "build_mix": "motioncraft.data.builders",
@@ -31,7 +32,7 @@ __all__ = sorted(_LAZY)
 
 if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.data.builders import BUILDERS, build_mix, load_builder  # noqa: F401
-    from motioncraft.data.datamodule import MotionDataModule  # noqa: F401
+    from motioncraft.data.datamodule import DatasetWeight, MotionDataModule  # noqa: F401
     from motioncraft.data.progress import progress_iter  # noqa: F401
     from motioncraft.data.stats import Normalizer, Stats  # noqa: F401
     from motioncraft.data.store import DatasetWriter, MotionStore, SequenceInfo  # noqa: F401

@@ -405,7 +405,8 @@ def build(
     out_dir = Path(out_dir)
     entries = plan(src, report, seed=seed, exclude=(out_dir, partial_dir_of(out_dir)), fail=fail)
     if not entries:
-        raise InputFileError("no motion file is in any of the split lists train.txt, val.txt, test.txt", path=src)
+        reasons = ", ".join(f"{k.replace('_', ' ')}: {v}" for k, v in sorted(report.counts.items()))
+        raise InputFileError(f"no motion file left to build ({reasons})", path=src)
     params = {
         "src": str(src.resolve()),
         "audio_modality": audio_modality or None,
