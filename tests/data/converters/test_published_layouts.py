@@ -138,10 +138,11 @@ def test_humanml3d_round_trip_against_the_published_layout(tmp_path, shared_data
     assert store.manifest["conversion"]["counts"] == {"not_from_amass": 1}
     slots = ("root_orient", "pose_body", "pose_hand", "trans", "betas")
     for seq_id in ("000000", "000006", "000039", "005174"):
-        got = store.motion(store.index_of(seq_id))
-        assert not mismatches(got, hml_expected(seq_id, ranges), slots), seq_id
+        found = mismatches(store.motion(store.index_of(seq_id)), hml_expected(seq_id, ranges), slots)
+        assert not found, (seq_id, found)
     span = store.motion(store.index_of("000006@2-4"))
-    assert not mismatches(span, hml_expected("000006", ranges, span=(2.0, 4.0)), slots)
+    found = mismatches(span, hml_expected("000006", ranges, span=(2.0, 4.0)), slots)
+    assert not found, found
     assert len(span) == 60
     first = store[store.index_of("000000")]
     assert first.num_frames == 176  # 117 frames at 20 fps = 5.85 s -> 176 frames at 30 fps
@@ -193,7 +194,8 @@ def test_beat2_round_trip_against_the_published_layout(tmp_path):
     for info in store:
         known, frames, _ = BEAT2_SEQ[info.id]
         want = known.at(np.arange(frames) / 30)
-        assert not mismatches(store.motion(info), want, (*ROTATIONS, "trans", "face_expr")), info.id
+        found = mismatches(store.motion(info), want, (*ROTATIONS, "trans", "face_expr"))
+        assert not found, (info.id, found)
         assert not store.present(info)[SLICES["betas"]].any()  # zeroed as the authors did; kept in meta
         np.testing.assert_allclose(info.meta["betas"], want[0, SLICES["betas"]], atol=1e-6)
         assert info.captions == ("A person is giving a speech, and the content is so today I want to talk about motion.",)
@@ -234,7 +236,8 @@ def test_finedance_round_trip_against_the_published_layout(tmp_path):
     assert [(s.id, s.split) for s in store] == [("001", "train"), ("063", "test")]  # the cross-genre split
     for info in store:
         known, frames, label = FD_SONGS[info.id]
-        assert not mismatches(store.motion(info), known.at(np.arange(frames) / 30), (*ROTATIONS[:3], "trans"))
+        found = mismatches(store.motion(info), known.at(np.arange(frames) / 30), (*ROTATIONS[:3], "trans"))
+        assert not found, (info.id, found)
         assert info.captions == (
             f"A dancer is performing a {label['style1']} dance in the {label['style2']} style to the rhythm of the "
             f"{label['name']} song.",
