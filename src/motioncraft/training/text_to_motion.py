@@ -53,6 +53,8 @@ class TextToMotion(SeededSteps, DiffusionTraining):
     ``root_encoding="velocity"`` models the root's per-frame ground-plane step instead of its position.
     Loss: the masked x0 MSE with optional per-value ``loss_weights`` (``{slice or part name: weight}``),
     plus ``velocity_loss_weight`` times the MSE of frame-to-frame differences (MDM's ``L_vel``).
+    ``text_backend_options`` go to the text backend, e.g. ``{name_or_path: /models/clip-vit-base-patch32}`` for
+    CLIP weights in a local folder instead of the Hugging Face cache.
     """
 
     def __init__(
@@ -78,6 +80,7 @@ class TextToMotion(SeededSteps, DiffusionTraining):
         root_encoding: RootEncoding = "absolute",
         velocity_loss_weight: float = 0.0,
         loss_weights: dict[str, float] | None = None,
+        text_backend_options: dict[str, Any] | None = None,
     ):
         super().__init__()
         if velocity_loss_weight < 0:
@@ -89,7 +92,7 @@ class TextToMotion(SeededSteps, DiffusionTraining):
         self.save_hyperparameters()
         config = BackboneConfig.named(size, **dict(backbone or {}))
         text = {
-            "backend": {"name": text_backend},
+            "backend": {"name": text_backend, **dict(text_backend_options or {})},
             "width": text_width,
             "num_layers": text_layers,
             "num_heads": text_heads,
