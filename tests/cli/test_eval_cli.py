@@ -115,3 +115,19 @@ def test_usage_errors_and_help(setup, tmp_path, capsys):
     assert "no speech control branch is loaded" in capsys.readouterr().err
     assert motioncraft(["eval", "--help"]) == 0
     assert "fid_h, fid_b, face_l2, beat_align, diversity" in capsys.readouterr().out
+
+
+def test_sanity_only_scores_t2m_without_an_evaluator(setup, tmp_path, capsys):
+    base = ["eval", "--model", str(setup["model"]), "--repeats", "1", "--steps", "1", "--no-progress", "--device",
+            "cpu"]  # fmt: skip
+    assert motioncraft([*base, "--data", str(setup["data"]), "--out", str(tmp_path / "no")]) == 2
+    err = capsys.readouterr().err  # t2m needs an evaluator, unless only the sanity metrics are asked for
+    assert "need a text-motion evaluator" in err and "--sanity-only" in err
+    base += ["--data", str(setup["small"])]  # 8 clips: too few for R-Precision, enough for the sanity metrics
+    out = tmp_path / "out"
+    assert motioncraft([*base, "--out", str(out), "--sanity-only"]) == 0
+    printed = capsys.readouterr().out
+    assert "| Method | Root travel (m) |" in printed and "R Precision" not in printed
+    results = json.loads((out / "results.json").read_text())
+    assert results["metrics"] == [] and results["protocol"]["sanity_only"] is True
+    assert results["rows"][1]["counts"]["root_step"]["num_sequences"] == 8

@@ -188,7 +188,8 @@ def test_t2m_run_has_gt_row_intervals_and_counts(setup, pipeline, tmp_path):
     assert model["metrics"]["mm_dist"]["values"][0] != model["metrics"]["mm_dist"]["values"][1]
     assert results["evaluator"]["checksum"] in results["evaluator"]["describe"]
     assert results["dataset"]["name"] == "tiny-eval" and results["dataset"]["split"] == "test"
-    assert results["notes"] == []  # 64 samples > 16 evaluator dims: no FID warning
+    # 64 samples > 16 evaluator dims: no FID warning; the tiny clips stay in place: no travelling group
+    assert results["notes"] == ["Travel ratio: undefined: no group of test clips travels 0.5 m or more"]
 
     json_path, md_path = write_results(results, tmp_path / "out")
     assert (json_path.name, md_path.name) == (RESULTS_JSON, RESULTS_MD)

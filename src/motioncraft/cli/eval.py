@@ -2,8 +2,11 @@
 
 Generates over a dataset split and computes every metric of the task (T2M: R-Precision top-1/2/3, FID,
 Diversity, MM-Dist; S2G: FID_H, FID_B, Face L2, Beat Align, Diversity; M2D: FID_H, FID_B, Diversity, Beat Align)
-for each repeat, then writes ``results.json`` and ``results.md`` (mean ± 95% confidence interval, Student's t,
-with the ground-truth row and the sample count of every figure) into ``--out``.
+for each repeat, and the motion-sanity metrics of every task (root travel, root step and jitter, body angular
+speed, joint jerk, foot skating, ground penetration, motion energy against the ground truth; t2m: root travel per
+action), then writes ``results.json`` and ``results.md`` (mean ± 95% confidence interval, Student's t, with the
+ground-truth row and the sample count of every figure) into ``--out``. ``--sanity-only`` scores only the
+motion-sanity metrics, which need no evaluator.
 """
 
 from __future__ import annotations
@@ -53,8 +56,10 @@ def add_protocol_arguments(
 
 def build_parser() -> argparse.ArgumentParser:
     from motioncraft.evaluation.runner import TASKS
+    from motioncraft.evaluation.sanity import sanity_metrics
 
     tasks = "\n".join(f"  {name:<4} {spec.title}: {', '.join(spec.metrics)}" for name, spec in TASKS.items())
+    tasks += f"\n  every task also: motion sanity ({', '.join(sanity_metrics(None))}; travel_ratio: t2m only)"
     parser = ConfigErrorParser(
         prog=NAME,
         description=__doc__.split("\n\n", 1)[1].strip().replace("``", ""),
@@ -76,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         default=None,
         metavar="DIR",
-        help="text-motion evaluator folder (needed by t2m; trained on the same dataset)",
+        help="text-motion evaluator folder (needed by t2m unless --sanity-only; trained on the same dataset)",
     )
     parser.add_argument("--data", type=Path, required=True, metavar="DIR", help="built dataset folder")
     parser.add_argument("--task", default="t2m", choices=list(TASKS), help="t2m (default), s2g or m2d")
@@ -86,6 +91,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--text-only",
         action="store_true",
         help="s2g/m2d: generate from the captions only, without the control branch (the branch's reference row)",
+    )
+    parser.add_argument(
+        "--sanity-only",
+        action="store_true",
+        help="score only the motion-sanity metrics (no --evaluator needed, also for t2m)",
     )
     parser.add_argument("--window", type=int, default=None, help="s2g/m2d window in frames (default 64 / 120)")
     parser.add_argument("--stride", type=int, default=None, help="s2g/m2d window stride (default 64 / 30)")
@@ -146,20 +156,28 @@ def settings_from_args(args: argparse.Namespace, **fixed: typing.Any):
 
 def main(argv: list[str]) -> int:
     """Run ``motioncraft eval`` with ``argv`` (the arguments after ``eval``)."""
-    from motioncraft.evaluation.report import check_outputs, results_table, write_results
+    from motioncraft.evaluation.report import check_outputs, results_table, sanity_table, write_results
     from motioncraft.evaluation.runner import evaluate
     from motioncraft.generation.pipeline import MotionCraft
 
     args = build_parser().parse_args(argv)
     settings = settings_from_args(
-        args, task=args.task, label=args.label, window=args.window, stride=args.stride, text_only=args.text_only
+        args,
+        task=args.task,
+        label=args.label,
+        window=args.window,
+        stride=args.stride,
+        text_only=args.text_only,
+        sanity_only=args.sanity_only,
     )
     check_outputs(args.out, overwrite=args.overwrite)  # before loading anything: fail fast
     pipeline = MotionCraft.load(args.model, args.branch, device=args.device)
     with progress_bar(f"{settings.task}: GT + {settings.repeats} repeats", enabled=not args.no_progress) as tick:
         results = evaluate(pipeline, args.data, settings, evaluator=args.evaluator, progress=tick)
     json_path, md_path = write_results(results, args.out, overwrite=args.overwrite)
-    print(results_table(results))
+    if results["metrics"]:
+        print(results_table(results))
+    print(sanity_table(results))
     for note in results["notes"]:
         print(f"note: {note}")
     print(f"wrote {json_path} and {md_path}")

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from motioncraft.evaluation.runner import METRICS, describe_skipped
+from motioncraft.evaluation.sanity import SANITY_METRICS
 from motioncraft.io.atomic import atomic_write_text, ensure_writable
 
 __all__ = [
@@ -27,6 +28,8 @@ __all__ = [
     "render_json",
     "render_markdown",
     "results_table",
+    "sanity_table",
+    "travel_table",
     "write_ablation",
     "write_results",
 ]
@@ -46,6 +49,10 @@ _COUNT_WORDS = {
     "num_pairs": "pairs",
     "num_sequences": "sequences",
     "num_skipped": "skipped",
+    "num_frames": "frames",
+    "num_groups": "groups",
+    "num_frames_real": "real frames",
+    "num_frames_generated": "generated frames",
     "num_values": "values",
 }
 _CHECK = {True: "✓", False: "✗"}
@@ -92,6 +99,68 @@ def results_table(results: Mapping[str, Any]) -> str:
     metrics = results["metrics"]
     rows = [[row["label"], *(format_summary(row["metrics"].get(k)) for k in metrics)] for row in results["rows"]]
     return _table(["Method", *(_header(k) for k in metrics)], rows, [":--", *("--:" for _ in metrics)])
+
+
+def sanity_table(results: Mapping[str, Any]) -> str:
+    """The motion-sanity table: one row per method (GT first), one column per sanity metric with its unit."""
+    keys = results["sanity"]["metrics"]
+    rows = [[row["label"], *(format_summary(row["metrics"].get(k)) for k in keys)] for row in results["rows"]]
+    return _table(["Method", *(SANITY_METRICS[k].header for k in keys)], rows, [":--", *("--:" for _ in keys)])
+
+
+#: travel groups listed in results.md (all of them are in results.json)
+TRAVEL_ROWS = 20
+
+
+def travel_table(results: Mapping[str, Any], limit: int = TRAVEL_ROWS) -> str:
+    """Root travel per group of test clips: the travelling groups first (by ground-truth median), at most ``limit``."""
+    travel = results["sanity"]["travel"]
+    groups = sorted(travel["groups"], key=lambda g: (not g["travelling"], -g["gt_median"]))
+    label = next((r["label"] for r in results["rows"] if r["kind"] == "generated"), "generated")
+    rows = [
+        [
+            g["group"],
+            str(g["num_clips"]),
+            format_number(g["gt_median"]),
+            format_summary(g["generated_median"]),
+            format_summary(g["ratio"]),
+        ]
+        for g in groups[:limit]
+    ]
+    header = ["Group", "Clips", "GT median travel (m)", f"{label} median travel (m)", "Ratio"]
+    table = _table(header, rows, [":--", "--:", "--:", "--:", "--:"])
+    if len(groups) > limit:
+        table += f"\n\n{len(groups) - limit} more groups in `{RESULTS_JSON}`."
+    return table
+
+
+def _sanity_section(results: Mapping[str, Any]) -> list[str]:
+    sanity = results.get("sanity")
+    if not sanity or not sanity.get("metrics"):
+        return []
+    step = next((r["counts"].get("root_step") for r in results["rows"] if r["counts"].get("root_step")), None)
+    scored = f" over {_counts(step)}" if step else ""
+    parts = [
+        "## Motion sanity",
+        "",
+        sanity_table(results),
+        "",
+        f"Computed from forward kinematics of the raw motions{scored} (GT row: the real test motions, the same "
+        f"for every repeat). Floor (foot-joint level): y = {format_number(sanity['floor_y'])} m, the {sanity['floor']}"
+        ". Energy: mean joint speed over the ground truth's (body: 22 joints, hands: 30 finger joints).",
+    ]
+    travel = sanity.get("travel")
+    if travel and travel["groups"]:
+        parts += [
+            "",
+            f"### Root travel per group of test clips (grouped by {travel['grouping']})",
+            "",
+            travel_table(results),
+            "",
+            f"Travel ratio: median over the groups whose GT median travel is at least {travel['travelling_m']} m of "
+            "the generated median over the GT median.",
+        ]
+    return parts
 
 
 def counts_table(results: Mapping[str, Any]) -> str:
@@ -148,21 +217,16 @@ def _provenance(results: Mapping[str, Any]) -> list[str]:
 def render_markdown(results: Mapping[str, Any]) -> str:
     """``results.md``: the table, the sample counts, the provenance and any notes."""
     data = results["dataset"]
-    parts = [
-        f"# MC-Bench {results['title']} ({results['task']}): `{data['name']}`, split `{data['split']}`",
-        "",
-        results_table(results),
-        "",
-        _interval_note(results) + " GT: the real test motions scored against themselves (and their captions).",
-        "",
-        "## Sample counts",
-        "",
-        counts_table(results),
-        "",
-        "## Provenance",
-        "",
-        *_provenance(results),
-    ]
+    parts = [f"# MC-Bench {results['title']} ({results['task']}): `{data['name']}`, split `{data['split']}`", ""]
+    if results["metrics"]:
+        parts += [results_table(results), ""]
+    parts.append(_interval_note(results) + " GT: the real test motions scored against themselves (and their captions).")
+    if results["metrics"]:
+        parts += ["", "## Sample counts", "", counts_table(results)]
+    sanity = _sanity_section(results)
+    if sanity:
+        parts += ["", *sanity]
+    parts += ["", "## Provenance", "", *_provenance(results)]
     if results.get("notes"):
         parts += ["", "## Notes", "", *(f"- {n}" for n in results["notes"])]
     return "\n".join(parts) + "\n"

@@ -14,6 +14,10 @@
     onsets, Diversity of the FID_B features;
   - M2D: FID_H, FID_B, Diversity, and the Beat Alignment against the music beats (AIST++'s dance metric);
 
+* every task also gets the motion-sanity metrics of :mod:`motioncraft.evaluation.sanity` (root travel, step and
+  jitter, body angular speed, jerk, foot skating, ground penetration, motion energy against the ground truth;
+  T2M: root travel per action against the ground truth), which need no evaluator; ``sanity_only`` scores only
+  those;
 * the ground-truth row scores the real items themselves the same way (FID of a set against itself is 0);
 * each figure is the mean over repeats with the half-width of its 95% confidence interval from Student's t
   distribution (``n - 1`` degrees of freedom), and comes with the sample counts behind it.
@@ -31,7 +35,7 @@ import math
 import platform
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from types import MappingProxyType
@@ -52,6 +56,7 @@ from motioncraft.evaluation.metrics import (
     RPrecision,
     beats_from_music_features,
 )
+from motioncraft.evaluation.sanity import SanityRun, SanityScores, sanity_metrics
 from motioncraft.motion.layout import FPS, FRAME_DIM, SLICES
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -209,6 +214,8 @@ class EvalSettings:
     #: S2G/M2D: generate from the items' captions only, without the task's control branch (the reference
     #: row that a branch's effect is measured against)
     text_only: bool = False
+    #: score only the motion-sanity metrics (no evaluator, no FID / R-Precision / beat alignment)
+    sanity_only: bool = False
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -227,12 +234,17 @@ class EvalSettings:
             raise ConfigError(f"min_frames {self.min_frames} is larger than max_frames {self.max_frames}")
         if not self.label.strip():
             raise ConfigError("the row label must not be empty")
-        if not isinstance(self.text_only, bool):
-            raise ConfigError(f"text_only must be true or false, got {self.text_only!r}")
+        for name in ("text_only", "sanity_only"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
 
     @property
     def spec(self) -> TaskSpec:
-        return TASKS[self.task]
+        """The task as scored: with ``sanity_only``, without its metric columns, feature banks and evaluator."""
+        spec = TASKS[self.task]
+        if self.sanity_only:
+            return replace(spec, metrics=(), banks=(), needs_evaluator=False)
+        return spec
 
 
 # ------------------------------------------------------------------------------------------------ generators
@@ -621,16 +633,28 @@ def evaluate(
         if progress is not None:
             progress(done, total)
 
-    real_bank, real_paired = _scoring_pass(spec, batches, load, eval_model, tick)
+    sanity = SanityRun(
+        sanity_metrics(spec.modality),
+        (load(b) for b in batches),
+        sequences=windows.sequences if spec.modality is None else None,
+    )
+    real_bank, real_paired = _scoring_pass(spec, batches, load, eval_model, tick, sanity=sanity.real)
+    gt_sanity = sanity.row(sanity.real)
     gt, model_row = _Row("GT", "real"), _Row(settings.label, "generated")
     for r in range(settings.repeats):
         seed = settings.seed + r
-        bank, paired = _scoring_pass(spec, batches, load, eval_model, tick, generator=generator, seed=seed)
+        scores = sanity.scores()
+        bank, paired = _scoring_pass(
+            spec, batches, load, eval_model, tick, generator=generator, seed=seed, sanity=scores
+        )
         values, counts, row_notes = _score(spec, real_bank, {**real_bank, **bank}, paired, seed, settings)
-        model_row.add(values, counts)
+        sanity_values, sanity_counts, sanity_notes = sanity.row(scores)
+        model_row.add({**values, **sanity_values}, {**counts, **sanity_counts})
         gt_values, gt_counts, gt_notes = _score(spec, real_bank, real_bank, real_paired, seed, settings)
-        gt.add(gt_values, gt_counts)
-        notes += [n for n in dict.fromkeys(row_notes + gt_notes) if n not in notes]
+        gt.add({**gt_values, **gt_sanity[0]}, {**gt_counts, **gt_sanity[1]})
+        new = row_notes + sanity_notes + gt_notes + gt_sanity[2]
+        notes += [n for n in dict.fromkeys(new) if n not in notes]
+    columns = (*spec.metrics, *sanity.keys)
 
     return {
         "format": FORMAT,
@@ -652,7 +676,8 @@ def evaluate(
             "seeds": f"repeat r uses seed {settings.seed} + r",
             "confidence": f"{round(CONFIDENCE * 100)}% interval half-width, Student's t over repeats",
         },
-        "rows": [gt.to_json(spec.metrics), model_row.to_json(spec.metrics)],
+        "rows": [gt.to_json(columns), model_row.to_json(columns)],
+        "sanity": sanity.to_json(summarize),
         "notes": notes,
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "versions": library_versions(),
@@ -669,9 +694,11 @@ def _scoring_pass(
     *,
     generator: SampleGenerator | None = None,
     seed: int = 0,
+    sanity: SanityScores | None = None,
 ) -> tuple[Bank, _PairedScores]:
     """One pass over the test items: the feature banks and paired scores of the real motions (no ``generator``)
-    or of one repeat's generated motions (their text bank is the real captions', so it is not recomputed)."""
+    or of one repeat's generated motions (their text bank is the real captions', so it is not recomputed);
+    ``sanity`` accumulates the motion-sanity metrics of the same motions."""
     names = [n for n in spec.banks if generator is None or n != "text"]
     banks: dict[str, list[Tensor]] = {name: [] for name in names}
     paired = _PairedScores(spec, real=generator is None)
@@ -681,6 +708,8 @@ def _scoring_pass(
         for name in names:
             banks[name].append(BANKS[name](evaluator, batch, motion))
         paired.update(batch, motion)
+        if sanity is not None:
+            sanity.update(batch, motion)
         tick(len(idx))
     return {k: torch.cat(v) for k, v in banks.items()}, paired
 
@@ -708,7 +737,8 @@ def _evaluator(evaluator: Any, store: MotionStore, generator: Any, device: Any) 
     if evaluator is None:
         raise ConfigError(
             "the T2M metrics (R-Precision, FID, Diversity, MM-Dist) need a text-motion evaluator: pass --evaluator DIR "
-            "(train one with 'motioncraft fit --recipe eval/synth')"
+            "(train one with 'motioncraft fit --recipe eval/synth'), or score only the motion-sanity metrics "
+            "(--sanity-only)"
         )
     if not isinstance(evaluator, str | Path):
         return evaluator.eval()
