@@ -10,7 +10,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.motioncraft-installed
 DEMO_OUT ?= outputs/quickstart
 
-.PHONY: setup demo test test-all lint clean
+.PHONY: setup demo contact-sheet test test-all lint clean
 
 setup: $(STAMP)
 
@@ -25,6 +25,10 @@ $(STAMP): pyproject.toml plugins/motioncraft-speech/pyproject.toml plugins/motio
 demo: setup
 	$(BIN)/motioncraft quickstart --out $(DEMO_OUT)
 
+# the README's picture of the demo's results (docs/quickstart-contact-sheet.png)
+contact-sheet: setup
+	$(BIN)/python scripts/contact_sheet.py $(DEMO_OUT)/results
+
 test: setup
 	$(BIN)/python -m pytest -q
 
@@ -32,7 +36,7 @@ test-all: setup
 	$(BIN)/python -m pytest -q -m ''
 
 lint: setup
-	$(BIN)/python -m ruff check src tests plugins benchmarks
+	$(BIN)/python -m ruff check src tests plugins benchmarks scripts
 
 clean:
 	rm -rf $(VENV) .pytest_cache

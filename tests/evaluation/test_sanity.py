@@ -158,3 +158,18 @@ def test_speech_windows_get_sanity_rows_without_travel_groups(tmp_path):
     assert "travel_ratio" not in results["sanity"]["metrics"] and "travel" not in results["sanity"]
     assert results["rows"][1]["counts"]["root_step"]["num_sequences"] == 6  # 2 windows of 64 per talk
     assert metric(results, "energy_body") > 1.5
+
+
+def test_scoring_loose_motions_against_an_evaluations_floor_and_speeds(walking_data):
+    from motioncraft.evaluation.sanity import score_motions
+
+    results = run(walking_data, Defective())
+    speeds = results["sanity"]["gt_speed"]
+    assert speeds["body"] > 0 and speeds["hands"] > 0
+    walk = torch.from_numpy(clip(91, 1.2, 0.0)).double()
+    scores = score_motions([walk, walk[:31]], floor=results["sanity"]["floor_y"])
+    values, counts, notes = scores.compute(("root_travel", "root_step", "penetration_frames"))
+    assert values["root_travel"] == pytest.approx((3.6 + 1.2) / 2, rel=1e-6) and notes == []
+    assert values["root_step"] == pytest.approx(4.0, rel=1e-6) and values["penetration_frames"] == 0.0
+    assert counts["root_step"] == {"num_sequences": 2, "num_frames": 90 + 30}
+    assert float(scores.energy.compute()["speed_body_generated"]) > 1.2  # the root's 1.2 m/s and the arm

@@ -49,7 +49,9 @@ __all__ = [
     "SanityRun",
     "SanityScores",
     "dataset_floor",
+    "motion_batch",
     "sanity_metrics",
+    "score_motions",
     "travel_group",
 ]
 
@@ -244,6 +246,39 @@ class SanityScores:
         return values, counts, notes
 
 
+def motion_batch(motions: Sequence[Tensor], ids: Sequence[str] | None = None) -> tuple[dict[str, Any], Tensor]:
+    """Raw ``(F_i, 322)`` motions as one zero-padded ``(B, F, 322)`` batch and the dict :meth:`SanityScores.update`
+    reads (``frame_mask``, ``present`` all True, ``id``: ``ids`` or ``"0"``, ``"1"``, ...)."""
+    if not motions:
+        raise ValueError("motion_batch needs at least one motion")
+    lengths = [int(m.shape[0]) for m in motions]
+    out = torch.zeros(len(motions), max(lengths), motions[0].shape[-1], dtype=torch.float64)
+    for i, m in enumerate(motions):
+        out[i, : lengths[i]] = m.detach().double().cpu()
+    frame_mask = torch.arange(max(lengths))[None] < torch.tensor(lengths)[:, None]
+    present = torch.ones(len(motions), out.shape[-1], dtype=torch.bool)
+    names = [str(i) for i in range(len(motions))] if ids is None else list(ids)
+    return {"frame_mask": frame_mask, "present": present, "id": names}, out
+
+
+def score_motions(
+    motions: Sequence[Tensor],
+    *,
+    floor: float,
+    reference: SanityScores | None = None,
+    groups: Mapping[str, str] | None = None,
+    ids: Sequence[str] | None = None,
+    fps: float = FPS,
+) -> SanityScores:
+    """The sanity scores of raw ``(F_i, 322)`` motions outside an evaluation run (e.g. files a user generated);
+    without ``reference`` the ratios are against the motions themselves (1) and ``energy.compute()`` still
+    gives their mean joint speeds."""
+    scores = SanityScores(floor=floor, groups=groups, reference=reference, fps=fps)
+    batch, motion = motion_batch(motions, ids)
+    scores.update(batch, motion)
+    return scores
+
+
 class SanityRun:
     """The sanity side of one evaluation: the floor and groups of the test items, and the per-repeat records.
 
@@ -285,6 +320,7 @@ class SanityRun:
             "units": {k: SANITY_METRICS[k].unit for k in self.keys},
             "floor_y": self.floor,
             "floor": "median over the real test items of the 5% quantile over frames of the lowest foot joint (m)",
+            "gt_speed": self._real_speeds(),
         }
         if self.groups is not None:
             real = self.real.group_travels()
@@ -306,3 +342,11 @@ class SanityRun:
                 )
             out["travel"] = {"grouping": self.grouping, "travelling_m": TRAVELLING, "groups": groups}
         return out
+
+    def _real_speeds(self) -> dict[str, float | None]:
+        """Mean joint speeds (m/s) of the real items, body and fingers (None without finger data)."""
+        out = self.real.energy.compute()
+        return {
+            part: (float(out[f"speed_{part}_real"]) if math.isfinite(float(out[f"speed_{part}_real"])) else None)
+            for part in ("body", "hands")
+        }

@@ -1,5 +1,6 @@
 """MC-Bench metrics as DDP-safe ``torchmetrics.Metric`` subclasses; each ``compute()`` returns a dict that
-includes the sample counts behind the figure (report them with it, DESIGN.md §8)."""
+includes the sample counts behind the figure (report them with it, DESIGN.md §8). :mod:`.sanity` holds the
+motion-sanity metrics (root travel and jitter, angular speed, jerk, foot skating, penetration, motion energy)."""
 
 from motioncraft.evaluation.metrics.beat_alignment import (
     BODY_JOINTS,
@@ -13,15 +14,33 @@ from motioncraft.evaluation.metrics.diversity import Diversity, diversity
 from motioncraft.evaluation.metrics.face import FaceL2
 from motioncraft.evaluation.metrics.fid import FrechetDistance, frechet_distance, gaussian_stats
 from motioncraft.evaluation.metrics.r_precision import MultimodalDistance, RPrecision, retrieval_ranks
+from motioncraft.evaluation.metrics.sanity import (
+    BodyAngularSpeed,
+    FootSkatingRatio,
+    GroundPenetration,
+    JointJerk,
+    MotionEnergyRatio,
+    RootJitter,
+    RootStep,
+    RootTravel,
+)
 
 __all__ = [
     "BODY_JOINTS",
     "BeatAlignmentScore",
+    "BodyAngularSpeed",
     "Diversity",
     "FaceL2",
+    "FootSkatingRatio",
     "FrechetDistance",
+    "GroundPenetration",
+    "JointJerk",
+    "MotionEnergyRatio",
     "MultimodalDistance",
     "RPrecision",
+    "RootJitter",
+    "RootStep",
+    "RootTravel",
     "beat_alignment_scores",
     "beats_from_music_features",
     "beats_from_times",
