@@ -2,19 +2,24 @@
 
     python benchmarks/bench_sanity.py --model OUT/runs/t2m/model \\
         --speech-branch OUT/runs/s2g-synth/branch --music-branch OUT/runs/m2d-synth/branch \\
-        --data OUT/data/synth [--results OUT/results] [--max-samples 32] [--repeats 1]
+        --data OUT/data/synth [--results OUT/results] [--test-split 32] [--repeats 1]
 
-Two tables, both with the metrics of ``motioncraft eval`` (:mod:`motioncraft.evaluation.sanity`):
+Every figure comes from the code of ``motioncraft eval`` (:func:`~motioncraft.evaluation.runner.evaluate` with
+``sanity_only``, :mod:`motioncraft.evaluation.sanity`):
 
-1. **Test split**, scored by the code of ``motioncraft eval --sanity-only`` (``evaluate(..., sanity_only=True)``):
-   text-to-motion from the captions, speech-to-gesture with the speech branch, music-to-dance with the music
-   branch, each with its ground-truth row, and the t2m "walk forward" travel group.
+1. **Ground truth** of each task's whole test split (t2m clips, s2g 64-frame and m2d 120-frame windows): the
+   ground-truth row of ``evaluate`` (run with a generator that hands back the real motions, so nothing is
+   generated), its floor and mean joint speeds.
 2. **The quick start's examples** (``motioncraft quickstart``): the walk prompt for 6 s, the first test speech
    clip with "a person is giving a speech", the first test music clip. ``--results`` reads the ``motion.npz``
    files the quick start wrote; without it they are generated the same way (``--seed``, ``--steps``). Each is
-   scored against its task's ground-truth row of table 1 (same floor; energy = its mean joint speed over the
-   test split's), and the text example's travel against the median travel of the *training* clips whose
-   first action is "walk forward" (whole clips).
+   scored against its task's ground truth (same floor; energy = its mean joint speed over the test split's),
+   and the text example's travel against the median travel of the *training* clips whose first action is
+   "walk forward" (whole clips), and of those whose first caption says "walks forward" (which in the
+   synthetic captions also describes crouch walks: "walks forward crouching").
+3. With ``--test-split N``: the model on the first ``N`` test items of each task (``motioncraft eval
+   --sanity-only --max-samples N``): text-to-motion from the captions, speech with the speech branch, music
+   with the music branch, each beside its ground-truth row, and the t2m "walk forward" travel group.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ TEXT_PROMPT = "a person walks forward and waves with the right hand"
 TEXT_SECONDS = 6.0
 SPEECH_CAPTION = "a person is giving a speech"
 WALK_GROUP = "walk forward"
+WALK_CAPTION = "walks forward"
 #: the figures printed for each example, in order (energy ratios are computed against the test split's speeds)
 EXAMPLE_KEYS = (
     "root_travel",
@@ -45,7 +51,7 @@ EXAMPLE_KEYS = (
     "energy_body",
     "energy_hands",
 )
-TASKS = (("t2m", "text", None), ("s2g", "speech", "speech_branch"), ("m2d", "music", "music_branch"))
+TASKS = (("t2m", "text"), ("s2g", "speech"), ("m2d", "music"))
 
 
 def main() -> None:
@@ -55,8 +61,9 @@ def main() -> None:
     parser.add_argument("--music-branch", type=Path, default=None, help="music branch folder (m2d rows)")
     parser.add_argument("--data", type=Path, required=True, help="built synthetic dataset")
     parser.add_argument("--results", type=Path, default=None, help="the quick start's results folder to score")
-    parser.add_argument("--max-samples", type=int, default=None, help="test items per task (default: all)")
-    parser.add_argument("--repeats", type=int, default=1, help="generation repeats of the test-split rows")
+    parser.add_argument("--test-split", type=int, default=None, metavar="N",
+                        help="also generate the first N test items of each task and score them (table 3)")
+    parser.add_argument("--repeats", type=int, default=1, help="generation repeats of table 3 (default 1)")
     parser.add_argument("--steps", type=int, default=50, help="DDIM steps (default 50, as the quick start)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--device", default="cpu")
@@ -70,20 +77,49 @@ def main() -> None:
     store = MotionStore.open(args.data)
     print(f"# Motion sanity: `{args.model}` on `{store.name}` ({platform.processor() or platform.machine()}, "
           f"torch {torch.__version__}, {torch.get_num_threads()} threads)\n")
-    print(f"## 1. Test split (the code of `motioncraft eval --sanity-only`), {args.repeats} repeat(s), "
-          f"{args.steps} DDIM steps, seed {args.seed}\n")
-    results: dict[str, dict[str, Any]] = {}
+    branches = {"text": None, "speech": args.speech_branch, "music": args.music_branch}
+    tasks = [(task, name) for task, name in TASKS if name == "text" or branches[name] is not None]
+
+    print("## 1. Ground truth: the whole test split of each task\n")
+    truth: dict[str, dict[str, Any]] = {}
+    for task, name in tasks:
+        settings = EvalSettings(task=task, repeats=1, sanity_only=True, label="(the same motions)")
+        truth[name] = evaluate(Replay(name), store, settings)
+        print(f"### {task}: {truth[name]['num_samples']} test items, floor y = "
+              f"{truth[name]['sanity']['floor_y']:.4f} m\n")
+        print(sanity_table({**truth[name], "rows": truth[name]["rows"][:1]}) + "\n")
+
     pipelines: dict[str, Any] = {}
-    for task, name, branch_arg in TASKS:
-        branch = getattr(args, branch_arg) if branch_arg else None
-        if branch_arg and branch is None:
-            print(f"### {task}: skipped (no --{branch_arg.replace('_', '-')})\n")
-            continue
-        pipelines[name] = MotionCraft.load(args.model, [branch] if branch else [], device=args.device)
+    if args.results is None or args.test_split is not None:  # something to generate
+        for _, name in tasks:
+            pipelines[name] = MotionCraft.load(args.model, [branches[name]] if branches[name] else [], device=args.device)
+    print("## 2. The quick start's examples" + (f" (`{args.results}`)" if args.results else " (generated here)") + "\n")
+    examples = _examples(args, store, pipelines)
+    _example_table(examples, truth)
+    if "text" in examples:
+        from motioncraft.evaluation.sanity import travel_group
+
+        text = float(_score(examples["text"], truth["text"])["root_travel"])
+        print(f"\nText example '{TEXT_PROMPT}' ({examples['text'].shape[0] / 30:.1f} s): root travel {text:.2f} m")
+        for what, keep in (
+            (f"first action is '{WALK_GROUP}'", lambda info: travel_group(info) == WALK_GROUP),
+            (f"first caption says '{WALK_CAPTION}'", lambda info: WALK_CAPTION in info.captions[0].lower()),
+        ):
+            travels = _train_travels(store, keep)
+            if travels:
+                median = float(torch.tensor(travels).quantile(0.5))
+                print(f"- the {len(travels)} training clips whose {what}: median travel {median:.2f} m (min "
+                      f"{min(travels):.2f}, max {max(travels):.2f}); example / median {text / median:.2f}")
+
+    if args.test_split is None:
+        return
+    print(f"\n## 3. The model on the first {args.test_split} test items (`motioncraft eval --sanity-only`), "
+          f"{args.repeats} repeat(s), {args.steps} DDIM steps, seed {args.seed}\n")
+    for task, name in tasks:
         settings = EvalSettings(task=task, repeats=args.repeats, steps=args.steps, seed=args.seed,
-                                max_samples=args.max_samples, sanity_only=True, label=f"generated ({name})")
+                                max_samples=args.test_split, sanity_only=True, label=f"generated ({name})")
         started = time.perf_counter()
-        results[name] = out = evaluate(pipelines[name], store, settings)
+        out = evaluate(pipelines[name], store, settings)
         print(f"### {task} ({name}): {out['num_samples']} test items, {time.perf_counter() - started:.0f} s\n")
         print(sanity_table(out) + "\n")
         walk = next((g for g in out["sanity"].get("travel", {}).get("groups", []) if g["group"] == WALK_GROUP), None)
@@ -92,17 +128,16 @@ def main() -> None:
                   f"{format_number(walk['gt_median'])} m, generated {format_summary(walk['generated_median'])} m; "
                   f"travel ratio over travelling groups {format_summary(out['rows'][1]['metrics']['travel_ratio'])}\n")
 
-    print("## 2. The quick start's examples" + (f" (`{args.results}`)" if args.results else " (generated here)") + "\n")
-    examples = _examples(args, store, pipelines)
-    _example_table(examples, results)
-    if "text" in examples:
-        travels = _train_travels(store, WALK_GROUP)
-        if travels:
-            median = float(torch.tensor(travels).quantile(0.5))
-            text = float(_score(examples["text"], results["text"])["root_travel"])
-            print(f"\nText example '{TEXT_PROMPT}' ({examples['text'].shape[0] / 30:.1f} s): root travel "
-                  f"{text:.2f} m; the {len(travels)} training clips whose first action is '{WALK_GROUP}': "
-                  f"median {median:.2f} m (min {min(travels):.2f}, max {max(travels):.2f}); ratio {text / median:.2f}")
+
+class Replay:
+    """A :class:`~motioncraft.evaluation.runner.SampleGenerator` that hands back the real motions: ``evaluate``
+    then scores the ground truth alone (its generated row is the same motions)."""
+
+    def __init__(self, name: str) -> None:
+        self.modalities = () if name == "text" else (name,)
+
+    def __call__(self, batch: Any, seed: int) -> list[torch.Tensor]:
+        return [m[:n] for m, n in zip(batch["motion"], batch["num_frames"].tolist(), strict=True)]
 
 
 def _examples(args: argparse.Namespace, store: Any, pipelines: dict[str, Any]) -> dict[str, torch.Tensor]:
@@ -172,15 +207,16 @@ def _example_table(examples: dict[str, torch.Tensor], results: dict[str, dict[st
         print(f"| {SANITY_METRICS[key].header} | " + " | ".join(cells) + " |")
 
 
-def _train_travels(store: Any, group: str) -> list[float]:
-    """Root travel (m) of every whole training clip in travel group ``group``."""
+def _train_travels(store: Any, keep: Any) -> list[float]:
+    """Root travel (m) of every whole captioned training clip for which ``keep(info)`` holds."""
+    import numpy as np
+
     from motioncraft.evaluation.metrics.sanity import root_travel
-    from motioncraft.evaluation.sanity import travel_group
 
     out = []
     for info in store.split("train"):
-        if info.captions and travel_group(info) == group:
-            motion = torch.as_tensor(store.motion(info), dtype=torch.float64)[None]
+        if info.captions and keep(info):
+            motion = torch.from_numpy(np.array(store.motion(info), dtype=np.float64))[None]
             out.append(float(root_travel(motion)[0]))
     return out
 

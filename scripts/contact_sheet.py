@@ -26,7 +26,10 @@ def title(name: str, folder: Path, seconds: float) -> str:
     except (OSError, ValueError):
         return f"{name} ({seconds:.1f} s)"
     parts = [f'"{step["text"]}"' for step in record.get("timeline") or [] if step.get("text")]
-    parts += [f"{m} {Path(i['file']).name}" for m, i in (record.get("inputs") or {}).items() if i.get("file")]
+    for modality, given in (record.get("inputs") or {}).items():
+        source = given.get("path") or given.get("file") if isinstance(given, dict) else None
+        if source:
+            parts.append(f"{modality} {Path(source).name}")
     return f"{name}: {' + '.join(parts) or 'no inputs'} ({seconds:.1f} s)"
 
 
