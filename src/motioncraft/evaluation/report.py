@@ -146,7 +146,7 @@ def _sanity_section(results: Mapping[str, Any]) -> list[str]:
         sanity_table(results),
         "",
         f"Computed from forward kinematics of the raw motions{scored} (GT row: the real test motions, the same "
-        f"for every repeat). Floor (foot-joint level): y = {format_number(sanity['floor_y'])} m, the {sanity['floor']}"
+        f"for every repeat). Floor (sole level): y = {format_number(sanity['floor_y'])} m, the {sanity['floor']}"
         ". Energy: mean joint speed over the ground truth's (body: 22 joints, hands: 30 finger joints).",
     ]
     travel = sanity.get("travel")

@@ -5,10 +5,11 @@ None of it needs the learned evaluator. :class:`SanityRun` is what :func:`motion
 drives: it estimates the floor once from the real test items, hands out one :class:`SanityScores` accumulator
 per pass (the real one first), turns each into metric values for a table row, and summarises the travel groups.
 
-**Floor.** Every dataset we build stands on y = 0 at the soles, but the metrics measure foot *joints*: the floor is
+**Floor.** Foot contact and penetration are measured at the soles (each foot joint's height less its rest height
+above the sole for the body's shape, :func:`~motioncraft.evaluation.metrics.sanity.sole_heights`). The floor is
 the median over the real test items of their own floor estimate (the 5 % quantile over frames of the lowest
-foot joint, :func:`~motioncraft.evaluation.metrics.sanity.reference_floor`), applied unchanged to the generated
-motions, so a generated body sunk into the floor is measured as such.
+sole, :func:`~motioncraft.evaluation.metrics.sanity.reference_floor`; about y = 0, where every dataset we build
+stands), applied unchanged to the generated motions, so a generated body sunk into the floor is measured as such.
 
 **Travel groups** (text-to-motion): test clips are grouped by what they ask for. Clips whose metadata lists
 their actions (the synthetic dataset: ``meta["actions"]``) are grouped by their first action and its direction
@@ -38,6 +39,7 @@ from motioncraft.evaluation.metrics.sanity import (
     RootStep,
     RootTravel,
     reference_floor,
+    sole_heights,
 )
 from motioncraft.motion.layout import FPS, SLICES
 from motioncraft.skeleton.fk import joint_positions
@@ -125,12 +127,12 @@ def _median(values: Sequence[float]) -> float:
 
 
 def dataset_floor(batches: Sequence[Mapping[str, Any]] | Any) -> float:
-    """The floor (metres, foot-joint level) of real batches (collated dicts with ``motion`` and ``frame_mask``):
+    """The floor (metres, sole level) of real batches (collated dicts with ``motion`` and ``frame_mask``):
     the median over their sequences of :func:`~motioncraft.evaluation.metrics.sanity.reference_floor`."""
     floors = []
     for batch in batches:
-        joints = joint_positions(batch["motion"].double())
-        floors.append(reference_floor(joints, batch["frame_mask"]))
+        motion = batch["motion"].double()
+        floors.append(reference_floor(sole_heights(motion, joint_positions(motion)), batch["frame_mask"]))
     if not floors:
         raise ValueError("the floor needs at least one real sequence")
     return _median(torch.cat(floors).tolist())
@@ -319,7 +321,7 @@ class SanityRun:
             "metrics": list(self.keys),
             "units": {k: SANITY_METRICS[k].unit for k in self.keys},
             "floor_y": self.floor,
-            "floor": "median over the real test items of the 5% quantile over frames of the lowest foot joint (m)",
+            "floor": "median over the real test items of the 5% quantile over frames of their lowest sole (m)",
             "gt_speed": self._real_speeds(),
         }
         if self.groups is not None:

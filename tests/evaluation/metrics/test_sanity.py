@@ -22,9 +22,10 @@ from motioncraft.evaluation.metrics.sanity import (
     RootTravel,
     reference_floor,
     skate_window,
+    sole_heights,
 )
 from motioncraft.motion.layout import FPS, FRAME_DIM, SLICES, joint_dims
-from motioncraft.skeleton import CONTACT_JOINTS, floor_height, joint_positions
+from motioncraft.skeleton import floor_height, joint_positions, rest_stature
 
 TRANS = SLICES["trans"]
 REL = 1e-9
@@ -40,9 +41,8 @@ def seconds(frames: int) -> torch.Tensor:
 
 
 def rest_floor() -> float:
-    """Height of the lowest foot joint of the rest pose: where a standing body's floor is (foot-joint level)."""
-    joints = joint_positions(still(1))
-    return float(joints[0, 0, list(CONTACT_JOINTS), 1].min())
+    """Height of the soles of the neutral rest pose at the origin: where a standing body's floor is."""
+    return float(rest_stature(dtype=torch.float64).sole)
 
 
 def walk(frames: int, speed: float, *, lift: float = 0.0) -> torch.Tensor:
@@ -182,9 +182,26 @@ def test_a_body_sunk_three_centimetres_into_the_floor():
     assert result["penetration"].item() == pytest.approx(3.0, rel=1e-7)  # float64 FK of ~1 m positions
     assert result["penetration_frames"].item() == pytest.approx(20 / 30, rel=REL)
     # the motion's own floor estimate sinks with it and would hide the penetration
-    joints = joint_positions(motion)
-    assert float(floor_height(joints[0])) == pytest.approx(floor - 0.03, abs=1e-9)
-    assert float(reference_floor(joint_positions(still(30)))[0]) == pytest.approx(floor, abs=1e-12)
+    sunk = floor_height(joint_positions(motion)[0]) - floor_height(joint_positions(still(30))[0])
+    assert float(sunk) == pytest.approx(-0.03, abs=1e-9)
+    standing = still(30)
+    heights = sole_heights(standing, joint_positions(standing))
+    assert float(reference_floor(heights)[0]) == pytest.approx(floor, abs=1e-9)
+
+
+def test_sole_heights_do_not_depend_on_the_body_shape():
+    """Bodies of two shapes, each standing with its soles on y = 0, have their lowest sole at 0."""
+    floors, toes = [], []
+    for betas in (0.0, 2.0):
+        motion = still(5)
+        motion[..., SLICES["betas"]] = betas
+        joints = joint_positions(motion)
+        lift = -float(rest_stature(motion[0, 0, SLICES["betas"]]).sole)  # stand the soles on y = 0
+        joints = joints + torch.tensor([0.0, lift, 0.0], dtype=torch.float64)
+        floors.append(float(sole_heights(motion, joints)[0, 0].min()))
+        toes.append(float(joints[0, 0, 10, 1]))
+    assert floors == pytest.approx([0.0, 0.0], abs=1e-9)
+    assert abs(toes[0] - toes[1]) > 1e-3  # the toe joints themselves stand at different heights
 
 
 def test_standing_on_the_floor_does_not_penetrate():

@@ -18,18 +18,26 @@ frames counts only where all ``k + 1`` frames are valid. Definitions and units:
   of frame pairs in which a toe joint (``left_foot``/``right_foot``) is within :data:`SKATE_HEIGHT` (5 cm) of
   the floor in both frames and moves horizontally faster than :data:`SKATE_SPEED` (0.5 m/s), both between the
   two frames and on average over a centred window of :data:`SKATE_WINDOW_SECONDS` (zero-padded at the ends).
+  GMD measures the toe joint's height above a floor at the level of the lowest joint (HumanML3D's); here it
+  is the height of the sole under the toe (see *foot heights*), the same for a body of neutral shape.
   GMD's window is 5 frames at HumanML3D's 20 fps; the speed is in m/s, so it carries over unchanged, and the
   window keeps its duration: the nearest odd frame count, 7 frames at 30 fps (5 at 20 fps). The ratio pools
   all frame pairs of all sequences (GMD averages per-sequence ratios of equal-length padded clips).
-* **ground penetration** (cm): mean depth of the lowest foot joint (ankles, toes) below the floor over the
-  frames where it is below, and the fraction of such frames.
+* **ground penetration** (cm): mean depth of the lowest sole point under the foot joints (ankles, toes; see
+  *foot heights*) below the floor over the frames where it is below, and the fraction of such frames.
 * **motion energy ratio**: mean joint speed (m/s) of the generated motions over that of the real ones, for the
   22 body joints and separately for the 30 finger joints (world positions).
 
-**The floor** is a height (y, metres) at the level of the foot *joints* (as HumanML3D's and GMD's), passed by
-the caller. :func:`motioncraft.skeleton.floor_height` estimates it from the motion itself, which hides
-penetration (a body sunk 3 cm gets its floor 3 cm lower), so score generated motions against the floor of the
-real data: :func:`reference_floor` (the median over real sequences of their own floor estimate).
+**Foot heights** (:func:`sole_heights`) are the heights of the soles under the four contact joints (ankles,
+toes): each joint's y minus its rest height above the sole for the motion's own body shape (SMPL-X
+``rest_joints`` and ``rest_stature``: 1.8 cm for the neutral toe joint, 7.6 cm for the ankle), so that bodies
+of different shapes standing on the same floor measure the same.
+
+**The floor** is a height (y, metres) at sole level, passed by the caller (our datasets stand on y = 0).
+:func:`motioncraft.skeleton.floor_height` estimates a floor from the motion itself, which hides penetration (a
+body sunk 3 cm gets its floor 3 cm lower), so score generated motions against the floor of the real data:
+:func:`reference_floor` gives each real sequence's, the 5 % quantile over frames of its lowest sole height;
+take their median.
 """
 
 from __future__ import annotations
@@ -46,6 +54,7 @@ from motioncraft.motion.layout import FPS, FRAME_DIM, NUM_BODY_JOINTS, SLICES
 from motioncraft.skeleton.contact import CONTACT_JOINTS, DEFAULT_FLOOR_QUANTILE
 from motioncraft.skeleton.fk import joint_positions
 from motioncraft.skeleton.kinematic_tree import JOINT_GROUPS, JOINT_INDEX, NUM_JOINTS
+from motioncraft.skeleton.rest_pose import rest_joints, rest_stature
 
 __all__ = [
     "BODY_SPEED_JOINTS",
@@ -72,6 +81,7 @@ __all__ = [
     "root_steps",
     "root_travel",
     "skate_window",
+    "sole_heights",
 ]
 
 #: world joints whose speed and jerk are "the body": pelvis, legs, spine, head, arms (SMPL-X 0..21)
@@ -80,6 +90,7 @@ BODY_SPEED_JOINTS: tuple[int, ...] = JOINT_GROUPS["body"]
 HAND_SPEED_JOINTS: tuple[int, ...] = JOINT_GROUPS["hands"]
 #: GMD's skating joints: the toe joints
 SKATE_JOINTS: tuple[int, ...] = (JOINT_INDEX["left_foot"], JOINT_INDEX["right_foot"])
+_SKATE_CONTACTS = [CONTACT_JOINTS.index(j) for j in SKATE_JOINTS]  # their columns in sole_heights
 #: a toe joint closer to the floor than this (m) in both frames of a pair is in contact (GMD)
 SKATE_HEIGHT = 0.05
 #: a contact moving horizontally faster than this (m/s) skates (GMD)
@@ -201,8 +212,21 @@ def skate_window(fps: float = FPS) -> int:
     return 2 * int(math.floor(SKATE_WINDOW_SECONDS * fps / 2)) + 1
 
 
+def sole_heights(motion: Tensor, joints: Tensor) -> Tensor:
+    """``(B, F, 4)`` metres: height of the sole under each contact joint (left ankle, left toe, right ankle, right
+    toe) of a raw motion with world joints ``joints`` (B, F, 55, 3): the joint's y minus its rest height above the
+    sole of the body of that frame's betas."""
+    _check_motion(motion)
+    _check_joints(joints)
+    betas = motion[..., SLICES["betas"]].double()
+    contacts = list(CONTACT_JOINTS)
+    clearance = rest_joints(betas)[..., contacts, 1] - rest_stature(betas).sole[..., None]
+    return joints[:, :, contacts, 1].double() - clearance.to(joints.device)
+
+
 def foot_skating(
     joints: Tensor,
+    heights: Tensor,
     frame_mask: Tensor | None = None,
     *,
     floor: float = 0.0,
@@ -212,9 +236,10 @@ def foot_skating(
 ) -> tuple[Tensor, Tensor]:
     """``(skating (B, F-1) bool, valid (B, F-1))``: frame pairs in which either toe joint skates (GMD's test).
 
-    A toe skates between frames ``f`` and ``f+1`` when it is below ``floor + height`` in both, its horizontal
-    speed between them exceeds ``speed`` m/s, and so does that speed averaged over :func:`skate_window` pairs
-    centred on ``f`` (pairs outside the valid frames count as 0, like GMD's zero-padded ``uniform_filter1d``).
+    ``heights`` are :func:`sole_heights` ``(B, F, 4)``. A toe skates between frames ``f`` and ``f+1`` when its
+    sole is below ``floor + height`` in both, its horizontal speed between them exceeds ``speed`` m/s, and so
+    does that speed averaged over :func:`skate_window` pairs centred on ``f`` (pairs outside the valid frames
+    count as 0, like GMD's zero-padded ``uniform_filter1d``).
     """
     _check_joints(joints)
     mask = _frames(joints, frame_mask)
@@ -230,31 +255,29 @@ def foot_skating(
         .reshape(planar.shape[0], planar.shape[2], -1)
         .permute(0, 2, 1)
     )
-    low = feet[..., 1] < floor + height  # (B, F, 2)
+    low = heights[..., _SKATE_CONTACTS] < floor + height  # (B, F, 2)
     contact = low[:, 1:] & low[:, :-1]
     skating = contact & (planar > speed) & (average > speed)
     return skating.any(-1) & valid, valid
 
 
 def ground_penetration(
-    joints: Tensor, frame_mask: Tensor | None = None, *, floor: float = 0.0
+    heights: Tensor, frame_mask: Tensor | None = None, *, floor: float = 0.0
 ) -> tuple[Tensor, Tensor]:
-    """``(depth (B, F) metres, valid (B, F))``: how far the lowest foot joint is below ``floor`` (0 above it)."""
-    _check_joints(joints)
-    mask = _frames(joints, frame_mask)
-    lowest = joints[:, :, list(CONTACT_JOINTS), 1].double().amin(-1)
-    return (floor - lowest).clamp_min(0.0), mask
+    """``(depth (B, F) metres, valid (B, F))``: how far the lowest of the :func:`sole_heights` ``(B, F, 4)`` is
+    below ``floor`` (0 above it)."""
+    mask = _frames(heights, frame_mask)
+    return (floor - heights.double().amin(-1)).clamp_min(0.0), mask
 
 
 def reference_floor(
-    joints: Tensor, frame_mask: Tensor | None = None, quantile: float = DEFAULT_FLOOR_QUANTILE
+    heights: Tensor, frame_mask: Tensor | None = None, quantile: float = DEFAULT_FLOOR_QUANTILE
 ) -> Tensor:
-    """``(B,)`` floor heights of real sequences: the ``quantile`` over valid frames of the lowest foot joint
-    (:func:`motioncraft.skeleton.floor_height`, restricted to valid frames). Take their median as a dataset's
-    floor."""
-    _check_joints(joints)
-    mask = _frames(joints, frame_mask)
-    lowest = joints[:, :, list(CONTACT_JOINTS), 1].double().amin(-1)
+    """``(B,)`` floor heights of real sequences from their :func:`sole_heights` ``(B, F, 4)``: the ``quantile``
+    over valid frames of the lowest sole (as :func:`motioncraft.skeleton.floor_height` does for joints). Take
+    their median as a dataset's floor."""
+    mask = _frames(heights, frame_mask)
+    lowest = heights.double().amin(-1)
     out = []
     for row, valid in zip(lowest, mask, strict=True):  # one quantile per sequence, over its own frames
         if not valid.any():
@@ -351,7 +374,7 @@ class JointJerk(_FrameMean):
 
 
 class FootSkatingRatio(_FrameMean):
-    """GMD's foot skating ratio over all frame pairs (see :func:`foot_skating`; ``floor`` in metres at foot-joint
+    """GMD's foot skating ratio over all frame pairs (see :func:`foot_skating`; ``floor`` in metres at sole
     level): ``compute() -> {"foot_skating", "num_frames", "num_sequences"}``."""
 
     key = "foot_skating"
@@ -361,12 +384,13 @@ class FootSkatingRatio(_FrameMean):
         self.floor = float(floor)
 
     def _values(self, motion, joints, frame_mask):
-        skating, valid = foot_skating(joints, frame_mask, floor=self.floor, fps=self.fps)
+        heights = sole_heights(motion, joints)
+        skating, valid = foot_skating(joints, heights, frame_mask, floor=self.floor, fps=self.fps)
         return skating.double(), valid
 
 
 class GroundPenetration(Metric):
-    """Ground penetration against a fixed ``floor`` (metres, foot-joint level): ``update(motion, frame_mask, *,
+    """Ground penetration against a fixed ``floor`` (metres, sole level): ``update(motion, frame_mask, *,
     joints=None)``, ``compute() -> {"penetration" (cm, mean depth over penetrating frames; 0 when none),
     "penetration_frames" (fraction of valid frames below the floor), "num_frames", "num_sequences"}``."""
 
@@ -390,7 +414,7 @@ class GroundPenetration(Metric):
     def update(self, motion: Tensor, frame_mask: Tensor | None = None, *, joints: Tensor | None = None) -> None:
         _check_motion(motion)
         joints = joint_positions(motion.detach().double()) if joints is None else joints.detach()
-        depth, valid = ground_penetration(joints, frame_mask, floor=self.floor)
+        depth, valid = ground_penetration(sole_heights(motion.detach(), joints), frame_mask, floor=self.floor)
         below = (depth > 0) & valid
         self.depth += (depth * below).sum()
         self.below += below.sum()
