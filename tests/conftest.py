@@ -97,3 +97,37 @@ try:
         _hypothesis_settings.load_profile("ci")
 except ImportError:  # pragma: no cover - hypothesis is a dev dependency
     pass
+
+
+# -- float64 off the CPU: MPS has no float64, and elsewhere it is slow ---------------------------------
+@pytest.fixture
+def float64_off_cpu():
+    """A context manager recording every op that makes a float64 tensor on a non-CPU device.
+
+    Run the code on ``meta`` tensors inside it and assert the list it yields stays empty.
+    """
+    import contextlib
+
+    import torch
+    from torch.utils._python_dispatch import TorchDispatchMode
+    from torch.utils._pytree import tree_leaves
+
+    class Watch(TorchDispatchMode):
+        def __init__(self, seen):
+            super().__init__()
+            self.seen = seen
+
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            out = func(*args, **(kwargs or {}))
+            for leaf in tree_leaves(out):
+                if isinstance(leaf, torch.Tensor) and leaf.dtype == torch.float64 and leaf.device.type != "cpu":
+                    self.seen.append(f"{func} on {leaf.device}")
+            return out
+
+    @contextlib.contextmanager
+    def watch():
+        seen: list[str] = []
+        with Watch(seen):
+            yield seen
+
+    return watch

@@ -185,3 +185,21 @@ def test_branches_saved_separately_load_together(base, tmp_path):
         speech = ControlledModel(base, {"speech": branches["speech"]})(x, t, None, conds={"speech": conds["speech"]})
         assert torch.equal(model(x, t, None, conds=conds, scales={"music": 0.0}), speech)
     assert not torch.allclose(both, bare) and not torch.allclose(both, speech) and not torch.allclose(speech, bare)
+
+
+def test_the_bridge_is_recorded_and_old_branches_load_with_the_shared_one(base, tmp_path):
+    branch = ControlBranch.for_modality(base.backbone, SPECS["speech"], cond_dim=8, encoder_options=ENCODER,
+                                        bridge="latent")
+    randomize(branch, seed=5)
+    save(branch.eval(), tmp_path / "latent", base)
+    assert json.loads((tmp_path / "latent" / BRANCH_CONFIG).read_text())["bridge"] == "latent"
+    loaded = load_branch(tmp_path / "latent", base)
+    assert loaded.bridge == "latent"
+    assert all(torch.equal(a, b) for a, b in zip(outputs(base, branch, "speech"), outputs(base, loaded, "speech"),
+                                                  strict=True))
+    save(trained_branch(base), tmp_path / "old", base)
+    config_path = tmp_path / "old" / BRANCH_CONFIG
+    config = json.loads(config_path.read_text())
+    del config["bridge"]  # written before the bridge was a choice
+    config_path.write_text(json.dumps(config))
+    assert load_branch(tmp_path / "old", base).bridge == "part"

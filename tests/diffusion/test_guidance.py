@@ -3,11 +3,14 @@ import torch
 
 from motioncraft.diffusion.ddim import DDIMSampler
 from motioncraft.diffusion.guidance import (
+    DEFAULT_GUIDANCE_FORM,
+    GUIDANCE_FORMS,
     ClassifierFreeGuidance,
     GuidanceTerm,
     LinearGuidanceSchedule,
     compositional_terms,
     condition_dropout,
+    guidance_terms,
     motioncraft_guidance_schedule,
     nested_terms,
     tile_rows,
@@ -90,9 +93,37 @@ def test_timestep_schedule_weights_each_row(x_t):
 def test_linear_schedule_values():
     w = motioncraft_guidance_schedule()
     assert w == LinearGuidanceSchedule(1.0, 6.5, 1000)
-    torch.testing.assert_close(
-        w(torch.tensor([0, 200, 999])), torch.tensor([1.0, 2.3, 1 + 6.5 * 0.999], dtype=torch.float64)
-    )
+    torch.testing.assert_close(w(torch.tensor([0, 200, 999])), torch.tensor([1.0, 2.3, 1 + 6.5 * 0.999]))
+
+
+def test_the_schedule_spans_any_number_of_diffusion_steps():
+    # 7fcffa7 fixed T = 1000 whatever the model's schedule
+    w = motioncraft_guidance_schedule(100)
+    assert w == LinearGuidanceSchedule(1.0, 6.5, 100)
+    torch.testing.assert_close(w(torch.tensor([0, 50, 100])), torch.tensor([1.0, 4.25, 7.5]))
+    for bad in (0, 2.5, True):
+        with pytest.raises(ConfigError, match="positive number of diffusion steps"):
+            motioncraft_guidance_schedule(bad)
+
+
+def test_weights_are_float32_on_the_device_never_float64(float64_off_cpu):
+    # 7fcffa7 made the weights in float64 on the model's device, which MPS does not have
+    t = torch.zeros(B, dtype=torch.long, device="meta")
+    x = torch.zeros(B, F, D, device="meta")
+    with float64_off_cpu() as seen:
+        assert motioncraft_guidance_schedule()(t).dtype == torch.float32
+        out = ClassifierFreeGuidance(lambda x_t, t, active: x_t, {"text": motioncraft_guidance_schedule(), "a": 2.0})(x, t)
+    assert out.dtype == torch.float32 and out.device.type == "meta"
+    assert seen == []
+
+
+def test_guidance_forms_by_name():
+    weights = {"text": 2.0, "speech": 3.0}
+    assert set(GUIDANCE_FORMS) == {"nested", "independent"} and DEFAULT_GUIDANCE_FORM in GUIDANCE_FORMS
+    assert guidance_terms(weights, "nested") == nested_terms(weights)
+    assert guidance_terms(weights, "independent") == compositional_terms(weights)
+    with pytest.raises(ConfigError, match="unknown guidance form 'joint'"):
+        guidance_terms(weights, "joint")
 
 
 def test_compositional_multi_condition(x_t):

@@ -3,7 +3,7 @@ import torch
 
 from motioncraft.diffusion.ddim import DDIMSampler
 from motioncraft.diffusion.ddpm import DDPMSampler
-from motioncraft.diffusion.sampling import make_generator
+from motioncraft.diffusion.sampling import PinnedDenoiser, make_generator
 from motioncraft.errors import ConfigError
 
 
@@ -87,3 +87,26 @@ def test_sampling_runs_without_autograd(diffusion):
     w = torch.ones((), requires_grad=True)
     out = DDIMSampler(diffusion, num_steps=3).sample(lambda x, t: x * w, (1, 2, 3), generator=0)
     assert not out.requires_grad
+
+
+def test_pinned_values_hold_at_every_step_and_in_the_sample(diffusion, oracle):
+    mask = torch.tensor([False, True, False])
+    seen = []
+
+    def denoiser(x_t, t):
+        out = oracle(x_t, t)
+        seen.append(out)
+        return out
+
+    pinned = PinnedDenoiser(denoiser, mask, value=0.0)
+    calls = []
+    sample = DDIMSampler(diffusion, num_steps=6).sample(
+        lambda x_t, t: calls.append(pinned(x_t, t)) or calls[-1], (2, 4, 3), generator=0
+    )
+    assert len(calls) == 6 and all(not c[..., 1].any() and c[..., 0].abs().min() > 0 for c in calls)
+    assert all(s[..., 1].abs().min() > 0 for s in seen)  # the wrapped denoiser's own prediction was not zero
+    assert torch.equal(sample[..., 1], torch.zeros(2, 4))
+    free = DDIMSampler(diffusion, num_steps=6).sample(oracle, (2, 4, 3), generator=0)
+    torch.testing.assert_close(sample[..., ::2], free[..., ::2])  # values are independent here: the rest is as before
+    with pytest.raises(ValueError, match="bool"):
+        PinnedDenoiser(denoiser, mask.float())

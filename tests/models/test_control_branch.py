@@ -189,3 +189,29 @@ def test_branch_runs_under_bf16_autocast(base):
         loss = sum(r.float().square().mean() for r in residuals)
     loss.backward()
     assert branch.cond_proj.weight.grad is not None and torch.isfinite(branch.cond_proj.weight.grad).all()
+
+
+def test_position_mask_makes_no_float64_tensor_on_the_device(float64_off_cpu):
+    # 7fcffa7 computed the frame indices in float64 on the mask's device (MPS has no float64)
+    with float64_off_cpu() as seen:
+        m = condition_position_mask(torch.ones(2, 50, dtype=torch.bool, device="meta"), 50, 40, 37.5, 30.0)
+    assert seen == [] and m.shape == (2, 40) and m.device.type == "meta"
+
+
+def test_the_latent_bridge_is_the_papers_dm_by_dm_projection(base):
+    part, latent = make_branch(base, num_blocks=1), make_branch(base, num_blocks=1, bridge="latent")
+    d_b = base.backbone.config.part_dim
+    assert (part.bridge, latent.bridge) == ("part", "latent")
+    assert part.zero_projs[0].weight.shape == (d_b, d_b)
+    assert latent.zero_projs[0].weight.shape == (12 * d_b, 12 * d_b)  # D_m x D_m, D_m = 12 D_b
+    h, t_emb = tokens(base)
+    assert all(torch.equal(r, torch.zeros_like(r)) for r in latent(h, t_emb, features("speech", 2, 12)))
+    randomize(latent)
+    out = latent(h, t_emb, features("speech", 2, 12))[0]
+    # every part's residual reads every part: changing the branch's input of one part moves the others too
+    bump = torch.zeros_like(h)
+    bump[:, :, 0] = 1.0
+    moved = latent(h + bump, t_emb, features("speech", 2, 12))[0]
+    assert out.shape == h.shape and not torch.allclose(moved[:, :, 5], out[:, :, 5])
+    with pytest.raises(ConfigError, match="bridge must be one of part, latent"):
+        make_branch(base, bridge="dense")

@@ -156,7 +156,8 @@ def test_native_save_load_is_lossless(tmp_path: Path) -> None:
     m = _motion(8, 24.0, present=present, meta={"gender": "female", "seed": 3, "guidance": 2.5, "text": "a wave ü"})
     path = m.save(tmp_path / "clip.npz")
     back = Motion.load(path)
-    assert torch.equal(back.data, m.data) and back.data.dtype == torch.float32
+    assert torch.equal(back.data[:, present], m.data[:, present]) and back.data.dtype == torch.float32
+    assert not back.data[:, ~present].any()  # absent values are fill: written as the neutral 0
     assert back.fps == 24.0
     assert torch.equal(back.present, present)
     assert back.meta == m.meta and isinstance(back.meta["seed"], int)
@@ -173,3 +174,14 @@ def test_save_refuses_to_overwrite_unless_asked(tmp_path: Path) -> None:
     assert path.read_bytes() == before
     _motion(6).save(path, overwrite=True)
     assert Motion.load(path).num_frames == 6
+
+
+def test_neutralized_sets_every_absent_value_to_the_neutral_value() -> None:
+    data = torch.randn(5, layout.FRAME_DIM)
+    present = layout.dim_mask(("pose_body", "trans"))
+    motion = Motion(data, present=present, meta={"source": "x"})
+    neutral = motion.neutralized()
+    assert torch.equal(neutral.data[:, present], data[:, present])
+    assert torch.equal(neutral.data[:, ~present], torch.full((5, int((~present).sum())), layout.NEUTRAL_VALUE))
+    assert torch.equal(neutral.present, present) and neutral.meta == motion.meta and neutral.fps == motion.fps
+    assert torch.equal(motion.data, data)  # a new motion; the old one is unchanged

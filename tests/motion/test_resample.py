@@ -109,3 +109,11 @@ def test_single_frame_and_bad_arguments() -> None:
         resample_motion(one, 30, float("nan"))
     with pytest.raises(ValueError, match="0 frames"):
         resample_motion(torch.zeros(0, layout.FRAME_DIM), 30, 20)
+
+
+def test_resampling_makes_no_float64_tensor_on_the_device(float64_off_cpu):
+    # 7fcffa7 interpolated in float64 on the motion's device (MPS has no float64); now it copies to the CPU
+    data = torch.zeros(9, layout.FRAME_DIM, device="meta")
+    with float64_off_cpu() as seen, pytest.raises(NotImplementedError, match="meta tensor"):
+        resample_motion(data, 120.0, 30.0)  # a meta tensor has no values to copy to the CPU: it stops there
+    assert seen == []

@@ -13,6 +13,7 @@ from typing import NamedTuple
 import pytest
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from motioncraft.errors import ConfigError
 from motioncraft.nn import FrameGroupNorm, ResidualConv, TemporalConvEncoder
@@ -252,3 +253,27 @@ def test_input_check_returns_the_validity_as_floats() -> None:
     assert valid.dtype == torch.float64 and valid[:, 0].tolist() == mask.double().tolist()
     with pytest.raises(ValueError, match="^E: num_frames must be a positive integer, got True"):
         check_encoder_inputs("E", 3, x, None, True)
+
+
+@pytest.mark.parametrize("ratio", [4.0, 1.6, 0.5])
+def test_alignment_makes_no_float64_tensor_on_the_device(float64_off_cpu, ratio: float) -> None:
+    # 7fcffa7 built the frame positions in float64 on the features' device (MPS has no float64)
+    h = torch.zeros(2, 3, 40, device="meta")
+    with float64_off_cpu() as seen:
+        out, valid = align_to_motion(h, torch.ones(2, 40, device="meta"), ratio, 25)
+    assert seen == [] and out.shape == (2, 3, 25) and out.dtype == torch.float32 and valid.dtype == torch.bool
+
+
+def test_window_averages_match_a_float64_reference_over_long_recordings() -> None:
+    # an hour at 120 Hz: direct float32 sums per window stay within float32 rounding of the exact means
+    g = torch.Generator().manual_seed(0)
+    n = 432_000
+    h = torch.randn(1, 2, n, generator=g) + 100.0
+    valid = (torch.rand(1, n, generator=g) > 0.1).float()
+    out, ok = align_to_motion(h, valid, 4.0, n // 4)
+    # ratio 4: motion frame f averages feature frames [4f - 2, 4f + 2) (clipped at 0): shift by 2, group by 4
+    weight = F.pad(valid.double(), (2, 0))[..., :n].unflatten(-1, (-1, 4))
+    values = F.pad(h.double() * valid.double()[:, None], (2, 0))[..., :n].unflatten(-1, (-1, 4))
+    expected = values.sum(-1) / weight.sum(-1).clamp_min(1.0)[:, None]
+    torch.testing.assert_close(out.double(), expected, rtol=4 * 2.0**-24, atol=0)  # a few float32 ULPs
+    assert torch.equal(ok, weight.sum(-1) > 0.5)

@@ -119,8 +119,9 @@ def test_frozen_base_is_bit_identical_after_training_and_the_branch_is_exported(
     assert all(torch.equal(v, mod.branch.state_dict()[k]) for k, v in loaded.state_dict().items())
 
 
-def test_local_unfreeze_trains_only_part_encoders_and_decoders(bundle, dataset, tmp_path):
-    mod = module(bundle, unfreeze="local").train()
+def test_all_parts_unfreeze_trains_only_part_encoders_and_decoders(bundle, dataset, tmp_path):
+    # the paper's Local-Unfreeze ✗ row (the authors' code), called "local" on 7fcffa7
+    mod = module(bundle, unfreeze="all_parts").train()
     backbone = mod.model.base.backbone
     assert backbone.encoder.training and backbone.decoder.training and not backbone.blocks[0].training
     assert not mod.model.base.text_encoder.training
@@ -128,7 +129,7 @@ def test_local_unfreeze_trains_only_part_encoders_and_decoders(bundle, dataset, 
     original = load_model(bundle).state_dict()
     after = mod.model.base.state_dict()
     changed = {k for k in original if not torch.equal(original[k], after[k])}
-    assert changed, "local unfreeze trained nothing in the base"
+    assert changed, "all_parts unfreeze trained nothing in the base"
     assert all(k.startswith(("backbone.encoder.", "backbone.decoder.")) for k in changed), sorted(changed)[:5]
     # the branch belongs to the tuned backbone, which is exported beside it
     tuned = load_model(tmp_path / "model")
@@ -251,3 +252,62 @@ def test_noise_schedule_comes_from_the_stage1_bundle(bundle, tmp_path):
     assert module(bundle).diffusion.num_steps == 1000
     with pytest.raises(ConfigError, match="diffusion num_steps=100, not 1000"):
         module(other, diffusion_steps=1000)
+
+
+def test_a_sequence_without_caption_trains_as_an_unconditional_text_row(bundle, dataset, monkeypatch):
+    # on 7fcffa7 the dataset's "" reached the text backend: "caption 0 is empty"
+    mod = module(bundle, cond_dropout=0.0).train()
+    seen: list[list] = []
+    original = mod.model.base.encode_text
+    monkeypatch.setattr(mod.model.base, "encode_text", lambda captions: seen.append(list(captions)) or original(captions))
+    data = MotionDataModule(str(dataset), task="s2g", window=32, stride=32, batch_size=2)
+    data.setup("fit")
+    batch = next(iter(data.train_dataloader()))
+    batch["caption"] = ["", "a person talks"]
+    out = mod.diffusion_loss(batch, torch.Generator().manual_seed(0))
+    assert torch.isfinite(out["loss"]) and seen == [[None, "a person talks"]]
+
+
+@pytest.mark.parametrize(("modality", "parts"), [("speech", ("left_hand", "right_hand", "face")),
+                                                 ("music", ("left_hand", "right_hand"))])
+def test_local_parts_unfreeze_trains_only_the_parts_the_control_drives(bundle, dataset, tmp_path, modality, parts):
+    # the paper's Local-Unfreeze ✓ row, which 7fcffa7 could not select
+    mod = module(bundle, modality=modality, unfreeze="local_parts", weight_decay=0.1).train()
+    assert mod.local_parts == parts == SPECS[modality].branch.local_parts
+    backbone = mod.model.base.backbone
+    masks = {f"backbone.{layer}.{k}": v for layer in ("encoder", "decoder")
+             for k, v in getattr(backbone, layer).part_masks(parts).items()}
+    task = "s2g" if modality == "speech" else "m2d"
+    trainer = L.Trainer(max_steps=3, accelerator="cpu", devices=1, logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False, limit_val_batches=0,
+                        num_sanity_val_steps=0, callbacks=[ExportBranch()], default_root_dir=str(tmp_path))
+    trainer.fit(mod, datamodule=MotionDataModule(str(dataset), task=task, window=32, stride=32, batch_size=4))
+    original = load_model(bundle).state_dict()
+    after = mod.model.base.state_dict()
+    changed = {k for k in original if not torch.equal(original[k], after[k])}
+    assert changed == set(masks), sorted(changed)
+    for key, mask in masks.items():
+        assert torch.equal(after[key][~mask], original[key][~mask]), f"{key}: a frozen part moved"
+        assert not torch.equal(after[key][mask], original[key][mask]), f"{key}: the unfrozen parts did not train"
+    assert load_branch(tmp_path / "branch", load_model(tmp_path / "model")).modality == modality
+
+
+def test_unfreeze_modes_are_named_after_the_papers_ablation(bundle):
+    with pytest.raises(ConfigError, match="unfreeze 'local' is now called 'all_parts'.*✓ row .* is 'local_parts'"):
+        module(bundle, unfreeze="local")
+    assert module(bundle, unfreeze="local_parts", unfreeze_parts=["face"]).local_parts == ("face",)
+    with pytest.raises(ConfigError, match="unknown body part\\(s\\) 'tail'"):
+        module(bundle, unfreeze="local_parts", unfreeze_parts=["tail"])
+    with pytest.raises(ConfigError, match="unfreeze_parts applies to unfreeze='local_parts' only"):
+        module(bundle, unfreeze="all_parts", unfreeze_parts=["face"])
+    # a checkpoint saved with the old name resumes under the new one
+    mod = module(bundle, unfreeze="all_parts")
+    checkpoint = {"state_dict": mod.state_dict(), "hyper_parameters": {**dict(mod.hparams), "unfreeze": "local"}}
+    mod.on_load_checkpoint(checkpoint)
+
+
+def test_the_latent_bridge_is_a_recipe_choice(bundle):
+    mod = module(bundle, bridge="latent")
+    assert mod.branch.bridge == "latent" and mod.hparams.bridge == "latent"
+    with pytest.raises(ConfigError, match="bridge must be one of part, latent"):
+        module(bundle, bridge="dense")

@@ -86,3 +86,16 @@ def test_checkpoint_of_another_size_is_refused_with_the_difference():
     checkpoint = {"hyper_parameters": dict(other.hparams), "state_dict": other.state_dict()}
     with pytest.raises(ConfigError, match="num_layers"):
         module.on_load_checkpoint(checkpoint)
+
+
+def test_a_sequence_without_caption_trains_as_an_unconditional_row(monkeypatch):
+    # on 7fcffa7 the dataset's "" reached the text backend: "caption 1 is empty"
+    module = tiny_module()
+    seen: list[list] = []
+    original = module.model.encode_text
+    monkeypatch.setattr(module.model, "encode_text", lambda captions: seen.append(list(captions)) or original(captions))
+    batch = clip_batch(num=3)
+    batch["caption"] = ["a person waves", "", "  "]
+    out = module.diffusion_loss(batch, torch.Generator().manual_seed(0))
+    assert torch.isfinite(out["loss"]) and seen == [["a person waves", None, None]]
+    out["loss"].backward()

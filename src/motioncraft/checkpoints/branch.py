@@ -8,6 +8,7 @@ projections), never the backbone. ``branch.json`` records what is needed to rebu
     plugin {distribution, version, api_version}
     backbone_id                   state_fingerprint of the backbone it was trained against
     num_blocks, cond_dim, part_dim, scale
+    bridge                        "part" or "latent" (models.control_branch.BRIDGES; absent: "part")
     feature_dim, feature_rate, motion_fps
     encoder {class, args}         the plugin's encoder class ref and its constructor arguments
     config                        free-form training settings
@@ -85,6 +86,7 @@ def save_branch(
         "cond_dim": branch.cond_dim,
         "part_dim": branch.part_dim,
         "scale": branch.scale,
+        "bridge": branch.bridge,
         "feature_dim": int(args.get("feature_dim", getattr(branch.encoder, "feature_dim", 0))),
         "feature_rate": branch.feature_rate,
         "motion_fps": branch.motion_fps,
@@ -177,6 +179,7 @@ def load_branch(
             encoder_ref=spec.encoder_ref,
             encoder_args=args,
             backbone_id=str(config["backbone_id"]),
+            bridge=str(config.get("bridge", "part")),
         )
     except ConfigError as exc:
         raise ConfigError(f"branch does not fit this backbone: {exc.reason}", path=config_path) from None

@@ -32,6 +32,8 @@ def add_protocol_arguments(
     parser: argparse.ArgumentParser, *, overwrite_help: str = "replace existing results in --out"
 ) -> None:
     """The protocol flags shared with ``motioncraft ablate``."""
+    from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
+
     group = parser.add_argument_group("protocol")
     group.add_argument("--split", default="test", help="dataset split to score (default test)")
     group.add_argument(
@@ -47,6 +49,8 @@ def add_protocol_arguments(
     group.add_argument("--device", default=None, help="cpu, cuda, cuda:1, ... (default: cuda when available)")
     group.add_argument("--precision", default="fp32", choices=["fp32", "bf16"],
                        help="generation precision: bf16 = bfloat16 autocast (default fp32)")
+    group.add_argument("--guidance-form", default=DEFAULT_GUIDANCE_FORM, choices=list(GUIDANCE_FORMS),
+                       help=f"s2g/m2d: how text and the control are guided together (default {DEFAULT_GUIDANCE_FORM})")
     parser.add_argument("--overwrite", action="store_true", help=overwrite_help)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -135,6 +139,7 @@ def settings_from_args(args: argparse.Namespace, **fixed: typing.Any):
         "steps": args.steps,
         "sampler": args.sampler,
         "precision": args.precision,
+        "guidance_form": args.guidance_form,
         "seed": args.seed,
         "batch_size": args.batch_size,
         "max_samples": args.max_samples,

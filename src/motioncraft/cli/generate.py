@@ -23,6 +23,8 @@ FORMATS = {"npz": "SMPL-X npz (--npz-convention)", "bvh": "BVH with fingers", "m
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
+
     p = argparse.ArgumentParser(
         prog=f"{PROG} generate",
         description="Generate whole-body SMPL-X motion from text, speech and/or music with a trained model.",
@@ -44,6 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=50, help="sampling steps (default 50)")
     p.add_argument("--sampler", default="ddim", choices=["ddim", "ddpm"])
     p.add_argument("--guidance", default=None, help="per-condition weights, e.g. text=2.5,speech=2")
+    p.add_argument("--guidance-form", default=DEFAULT_GUIDANCE_FORM, choices=list(GUIDANCE_FORMS),
+                   help=f"how text and controls are guided together: nested = text, then text with each control; "
+                   f"independent = each against no condition (default {DEFAULT_GUIDANCE_FORM})")
     p.add_argument("--scale", default=None, help="per-branch residual scales, e.g. speech=1.0,music=0.5")
     p.add_argument("--format", default="npz", help=f"comma-separated: {', '.join(FORMATS)} (default npz)")
     p.add_argument("--npz-convention", default="amass", choices=["amass", "beat2", "mc"], help="npz layout (default amass)")
@@ -107,13 +112,15 @@ def main(argv: list[str]) -> int:
         if args.prompts:
             prompts = _read_prompts(args.prompts)
             motions = pipe.generate_batch(prompts, seconds=args.seconds or 6.0, seed=args.seed, steps=args.steps,
-                                          sampler=args.sampler, guidance=guidance or None, precision=args.precision,
+                                          sampler=args.sampler, guidance=guidance or None,
+                                          guidance_form=args.guidance_form, precision=args.precision,
                                           progress=progress)
             named = [(f"{i:03d}_{_slug(p)}", m) for i, (p, m) in enumerate(zip(prompts, motions, strict=True))]
         else:
             motion = pipe.generate(texts, speech=args.speech, music=args.music, conditions=extra, seconds=args.seconds, at=at,
                                    seed=args.seed, steps=args.steps, sampler=args.sampler, guidance=guidance or None,
-                                   scales=scales or None, precision=args.precision, progress=progress)
+                                   guidance_form=args.guidance_form, scales=scales or None, precision=args.precision,
+                                   progress=progress)
             named = [(args.name, motion)]
 
     audio = args.speech or args.music
@@ -205,6 +212,7 @@ def _sidecar(path: Path, motion: Any, args: argparse.Namespace, argv: list[str],
         "sampler": args.sampler,
         "precision": args.precision,
         "guidance": parse_pairs(args.guidance, "--guidance"),
+        "guidance_form": args.guidance_form,
         "scales": parse_pairs(args.scale, "--scale"),
         "files": written,
         "inputs": provenance.get("conditions", {}),

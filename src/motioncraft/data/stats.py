@@ -24,10 +24,9 @@ import numpy as np
 
 from motioncraft.errors import InputFileError
 from motioncraft.io.atomic import atomic_path
+from motioncraft.motion.layout import NEUTRAL_VALUE
 
 STD_FLOOR = 1e-2
-#: The raw value every absent (``present == False``) frame value holds.
-NEUTRAL_VALUE = 0.0
 
 _KEYS = ("mean", "std", "var", "count")
 

@@ -3,7 +3,7 @@
 Typical inference (the authors' setting: DDIM-50, η = 0, text guidance ``w(t) = 1 + 6.5 t/1000``)::
 
     diffusion = GaussianDiffusion()                       # 1000 linear steps, 1e-4 → 0.02
-    guided = ClassifierFreeGuidance(model, {"text": motioncraft_guidance_schedule()})
+    guided = ClassifierFreeGuidance(model, {"text": motioncraft_guidance_schedule(diffusion.num_steps)})
     motion = DDIMSampler(diffusion, num_steps=50).sample(guided, (B, F, 322), generator=seed, device=dev)
 """
 
@@ -12,20 +12,25 @@ from __future__ import annotations
 from motioncraft.diffusion.ddim import DDIMSampler
 from motioncraft.diffusion.ddpm import DDPMSampler
 from motioncraft.diffusion.guidance import (
+    DEFAULT_GUIDANCE_FORM,
+    GUIDANCE_FORMS,
     ClassifierFreeGuidance,
     ConditionedModel,
     GuidanceTerm,
     LinearGuidanceSchedule,
     compositional_terms,
     condition_dropout,
+    guidance_terms,
     motioncraft_guidance_schedule,
     nested_terms,
     tile_rows,
 )
-from motioncraft.diffusion.sampling import Denoiser, Inpaint, Progress, Sampler, make_generator
+from motioncraft.diffusion.sampling import Denoiser, Inpaint, PinnedDenoiser, Progress, Sampler, make_generator
 from motioncraft.diffusion.schedule import GaussianDiffusion, space_timesteps, x0_loss
 
 __all__ = [
+    "DEFAULT_GUIDANCE_FORM",
+    "GUIDANCE_FORMS",
     "ClassifierFreeGuidance",
     "ConditionedModel",
     "DDIMSampler",
@@ -35,10 +40,12 @@ __all__ = [
     "GuidanceTerm",
     "Inpaint",
     "LinearGuidanceSchedule",
+    "PinnedDenoiser",
     "Progress",
     "Sampler",
     "compositional_terms",
     "condition_dropout",
+    "guidance_terms",
     "make_generator",
     "motioncraft_guidance_schedule",
     "nested_terms",

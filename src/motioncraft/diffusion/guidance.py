@@ -9,19 +9,25 @@ Guidance is a sum of terms in ``x_0`` space, each term a pair of condition sets 
 
     x̂ = x̂_∅ + Σ_k w_k(t) · (x̂_{on_k} − x̂_{off_k})
 
-The default (:func:`compositional_terms`, Liu et al. 2022 "Compositional Visual Generation") uses
-``on_k = {c_k}``, ``off_k = ∅``, i.e. ``x̂ = x̂_∅ + Σ_i w_i(t)·(x̂_{c_i} − x̂_∅)``, which is ordinary
-CFG for one condition (weight 1: the conditional output, weight 0: the unconditional one).
-:func:`nested_terms` offers the hierarchical form ``x̂_∅ + w_1(x̂_{c1} − x̂_∅) + w_2(x̂_{c1,c2} −
-x̂_{c1}) + …`` for conditions that only make sense on top of another (a speech branch on a text
-backbone). All condition sets are evaluated in one model call with a stacked batch (set-major:
-row ``k·B + b`` is sample ``b`` under set ``k``) unless ``max_batch`` asks for smaller calls.
+Two forms are offered (:data:`GUIDANCE_FORMS`). The independent one (:func:`compositional_terms`, Liu
+et al. 2022 "Compositional Visual Generation") uses ``on_k = {c_k}``, ``off_k = ∅``, i.e. ``x̂ = x̂_∅ +
+Σ_i w_i(t)·(x̂_{c_i} − x̂_∅)``, which is ordinary CFG for one condition (weight 1: the conditional output,
+weight 0: the unconditional one); it never evaluates two conditions together. The nested one
+(:func:`nested_terms`) is the hierarchical form ``x̂_∅ + w_1(x̂_{c1} − x̂_∅) + w_2(x̂_{c1,c2} − x̂_{c1}) +
+…`` for conditions that build on another (a speech branch on a text backbone): its last pass sees every
+condition at once, as stage-2 training mostly does. Both cost one pass per term plus the null pass. All
+condition sets are evaluated in one model call with a stacked batch (set-major: row ``k·B + b`` is sample
+``b`` under set ``k``) unless ``max_batch`` asks for smaller calls.
+
+Weights are computed in float32 on the tensors' device (float64 is unavailable on some accelerators, e.g.
+Apple's MPS).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Protocol
 
 import torch
@@ -49,12 +55,18 @@ class LinearGuidanceSchedule:
     num_steps: int = 1000
 
     def __call__(self, t: Tensor) -> Tensor:
-        return self.start + self.slope * t.to(torch.float64) / self.num_steps
+        return self.start + self.slope * t.to(torch.float32) / self.num_steps
 
 
-def motioncraft_guidance_schedule() -> LinearGuidanceSchedule:
-    """The authors' text-guidance schedule ``w(t) = 1 + 6.5 · t / 1000`` (from their code; DESIGN.md §4)."""
-    return LinearGuidanceSchedule(start=1.0, slope=6.5, num_steps=1000)
+def motioncraft_guidance_schedule(num_steps: int = 1000) -> LinearGuidanceSchedule:
+    """The authors' text-guidance schedule ``w(t) = 1 + 6.5 · t / T`` for a model of ``T`` diffusion steps.
+
+    Their code has ``T = 1000``; the weight goes from 1 at ``t = 0`` to 7.5 at ``t = T`` whatever the model's
+    own step count (``t`` are training timesteps, also when sampling on a respaced schedule).
+    """
+    if isinstance(num_steps, bool) or not isinstance(num_steps, int) or num_steps < 1:
+        raise ConfigError(f"the guidance schedule needs a positive number of diffusion steps, got {num_steps!r}")
+    return LinearGuidanceSchedule(start=1.0, slope=6.5, num_steps=num_steps)
 
 
 @dataclass(frozen=True)
@@ -77,6 +89,22 @@ def nested_terms(weights: Mapping[str, Weight]) -> tuple[GuidanceTerm, ...]:
     return tuple(
         GuidanceTerm(frozenset(names[: k + 1]), frozenset(names[:k]), weights[name]) for k, name in enumerate(names)
     )
+
+
+#: The ways several conditions' weights become guidance terms, by name (the ``guidance_form=`` of generation).
+GUIDANCE_FORMS: Mapping[str, Callable[[Mapping[str, Weight]], tuple[GuidanceTerm, ...]]] = MappingProxyType(
+    {"nested": nested_terms, "independent": compositional_terms}
+)
+#: The form generation uses for text + control: chosen by measurement on the synthetic S2G and M2D tasks
+#: (benchmarks/RESULTS.md, "Text+control guidance form").
+DEFAULT_GUIDANCE_FORM = "nested"
+
+
+def guidance_terms(weights: Mapping[str, Weight], form: str) -> tuple[GuidanceTerm, ...]:
+    """The terms of ``form`` (a :data:`GUIDANCE_FORMS` name) for ``weights`` in their order."""
+    if form not in GUIDANCE_FORMS:
+        raise ConfigError(f"unknown guidance form {form!r}; expected one of {', '.join(GUIDANCE_FORMS)}")
+    return GUIDANCE_FORMS[form](weights)
 
 
 def condition_dropout(
@@ -170,10 +198,10 @@ class ClassifierFreeGuidance:
 
     @staticmethod
     def _coefficient(contributions: list[tuple[float, Weight]], t: Tensor, like: Tensor) -> Tensor:
-        total = torch.zeros(like.shape[0], dtype=torch.float64, device=like.device)
+        total = torch.zeros(like.shape[0], dtype=torch.float32, device=like.device)
         for sign, weight in contributions:
             w = weight(t) if callable(weight) else weight
-            total = total + sign * torch.as_tensor(w, dtype=torch.float64, device=like.device)
+            total = total + sign * torch.as_tensor(w, dtype=torch.float32, device=like.device)
         return total.to(like.dtype).reshape(-1, *([1] * (like.dim() - 1)))
 
 

@@ -29,6 +29,26 @@ class Denoiser(Protocol):
     def __call__(self, x_t: Tensor, t: Tensor, **kwargs: Any) -> Tensor: ...
 
 
+class PinnedDenoiser:
+    """A :class:`Denoiser` whose prediction holds ``value`` wherever ``mask`` (broadcast to ``x_0``) is True.
+
+    For values the training data never had (a model's ``present`` False: face shape everywhere, face and jaw
+    in HumanML3D): they got no gradient, so the network's prediction there is arbitrary, and feeding it back
+    step after step lets it drift far from anything training saw (and into the output). Pinned at every step
+    to the value training used for them (0 in normalised space), their ``x_t`` stays exactly the noised
+    neutral value that training fed the network, and the sample ends on it.
+    """
+
+    def __init__(self, denoiser: Denoiser, mask: Tensor, value: float = 0.0) -> None:
+        if mask.dtype != torch.bool:
+            raise ValueError(f"the pinned mask must be a bool tensor, got {mask.dtype}")
+        self.denoiser, self.mask, self.value = denoiser, mask, float(value)
+
+    def __call__(self, x_t: Tensor, t: Tensor, **kwargs: Any) -> Tensor:
+        x0 = self.denoiser(x_t, t, **kwargs)
+        return x0.masked_fill(self.mask.to(x0.device), self.value)
+
+
 def make_generator(
     generator: torch.Generator | int | None, device: torch.device | str | None = None
 ) -> torch.Generator | None:

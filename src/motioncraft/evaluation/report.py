@@ -132,13 +132,15 @@ def _provenance(results: Mapping[str, Any]) -> list[str]:
         model_text += f" (backbone `{model['backbone_id']}`)"
     versions = ", ".join(f"{k} {v}" for k, v in results.get("versions", {}).items())
     ranking = f"; R-Precision in batches of {protocol['r_precision_batch']}" if "top1" in results["metrics"] else ""
+    form = protocol.get("guidance_form")
+    guided = f"; {form} text+control guidance" if form and branches and not model.get("conditioning") else ""
     return [
         f"- dataset: `{data['name']}` (manifest `{data['fingerprint']}`), split `{data['split']}`: "
         f"{results['num_samples']} samples{window}{skipped}",
         f"- evaluator: {evaluator['describe'] if evaluator else 'not used'}",
         f"- model: {model_text}; branches: {branch_text}",
         f"- protocol: {protocol['repeats']} repeats ({protocol['seeds']}); {protocol['sampler']} sampler, "
-        f"steps: {protocol['steps']}; {protocol.get('precision', 'fp32')}; "
+        f"steps: {protocol['steps']}; {protocol.get('precision', 'fp32')}{guided}; "
         f"generation batches of {protocol['batch_size']}{ranking}; "
         f"Diversity over {protocol['diversity_pairs']} random pairs (all pairs with fewer samples)",
         f"- created {results['created']} with {versions}",

@@ -41,6 +41,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
 from motioncraft.errors import ConfigError
 from motioncraft.evaluation.features import FEATURE_SETS, body_features, hand_features
 from motioncraft.evaluation.metrics import (
@@ -193,6 +194,8 @@ class EvalSettings:
     sampler: str = "ddim"
     #: generation precision: "fp32" or "bf16" (bfloat16 autocast)
     precision: str = "fp32"
+    #: how text and a control signal are guided together: "nested" or "independent" (S2G/M2D)
+    guidance_form: str = DEFAULT_GUIDANCE_FORM
     seed: int = 0
     #: generation batch size (T2M prompts per sampler call)
     batch_size: int = 32
@@ -223,6 +226,8 @@ class EvalSettings:
                 raise ConfigError(f"{name} must be a positive integer or None, got {value!r}")
         if self.precision not in ("fp32", "bf16"):
             raise ConfigError(f"precision must be fp32 or bf16, got {self.precision!r}")
+        if self.guidance_form not in GUIDANCE_FORMS:
+            raise ConfigError(f"guidance_form must be one of {', '.join(GUIDANCE_FORMS)}, got {self.guidance_form!r}")
         if self.min_frames > self.max_frames:
             raise ConfigError(f"min_frames {self.min_frames} is larger than max_frames {self.max_frames}")
         if not self.label.strip():
@@ -262,10 +267,12 @@ class PipelineGenerator:
         guidance: Any = None,
         precision: str = "fp32",
         text_only: bool = False,
+        guidance_form: str | None = None,
     ) -> None:
         self.pipeline = pipeline
         self.steps, self.sampler, self.guidance, self.precision = int(steps), sampler, guidance, precision
         self.text_only = bool(text_only)
+        self.guidance_form = guidance_form
 
     @property
     def modalities(self) -> tuple[str, ...]:
@@ -279,7 +286,8 @@ class PipelineGenerator:
 
         lengths = [int(n) for n in batch["num_frames"]]
         captions = [c if c and c.strip() else None for c in batch["caption"]]
-        options = {"steps": self.steps, "sampler": self.sampler, "guidance": self.guidance, "precision": self.precision}
+        options = {"steps": self.steps, "sampler": self.sampler, "guidance": self.guidance, "precision": self.precision,
+                   "guidance_form": self.guidance_form}
         if self.text_only or not batch["cond"]:
             motions = self.pipeline.generate_batch(captions, seconds=[n / FPS for n in lengths], seed=seed, **options)
             return [m.data for m in motions]
@@ -697,6 +705,7 @@ def _as_generator(
             sampler=settings.sampler,
             precision=settings.precision,
             text_only=settings.text_only,
+            guidance_form=settings.guidance_form,
         )
     info = dict(model_info) if model_info is not None else dict(getattr(generator, "info", dict)())
     return generator, info

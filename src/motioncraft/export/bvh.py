@@ -189,6 +189,7 @@ def write_bvh(
 ) -> Path:
     """Write ``motion`` as a 55-joint BVH file (see the module docstring for every convention); returns the path."""
     order = _check_order(rotation_order)
+    motion = motion.neutralized()  # absent joints (e.g. a model without jaw or fingers) at rest
     skeleton = smplx_bvh_skeleton(motion.betas.detach().to(torch.float64).mean(0), unit=unit)
     values = bvh_channels(motion, skeleton, rotation_order=order, unit=unit, ground=ground)
     path = Path(path)

@@ -6,6 +6,12 @@
 
 Long motions are generated window by window with outpainting (:mod:`.windows`); a prompt timeline
 (``text=[...]`` with ``at=[...]`` seconds) gives one continuous motion that follows each prompt in turn.
+
+Values the model's training data never had (its ``present`` mask: face shape always, face and jaw for
+HumanML3D-only models) are pinned to the neutral value at every sampling step and written as the neutral
+0, never as the network's untrained output. Text and control conditions are guided in the ``nested`` form
+by default (:data:`DEFAULT_GUIDANCE_FORM`, chosen by measurement; ``guidance_form="independent"`` for the
+compositional one, see :mod:`motioncraft.diffusion.guidance`).
 """
 
 from __future__ import annotations
@@ -23,10 +29,17 @@ import torch
 from torch import Tensor
 
 from motioncraft.diffusion import ClassifierFreeGuidance, DDIMSampler, DDPMSampler, GaussianDiffusion
-from motioncraft.diffusion.guidance import Weight, motioncraft_guidance_schedule
+from motioncraft.diffusion.guidance import (
+    DEFAULT_GUIDANCE_FORM,
+    GUIDANCE_FORMS,
+    Weight,
+    guidance_terms,
+    motioncraft_guidance_schedule,
+)
+from motioncraft.diffusion.sampling import PinnedDenoiser
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.conditions import AudioInput, Condition, load_condition
-from motioncraft.generation.timeline import Segment, build_timeline
+from motioncraft.generation.timeline import Segment, build_timeline, frame_spans
 from motioncraft.generation.windows import Window, plan_windows
 from motioncraft.motion.layout import FPS, FRAME_DIM
 from motioncraft.motion.motion import Motion
@@ -112,6 +125,7 @@ class MotionCraft:
         steps: int = 50,
         sampler: str = "ddim",
         guidance: Mapping[str, float] | float | None = None,
+        guidance_form: str | None = None,
         scales: Mapping[str, float] | None = None,
         window: int | None = None,
         overlap: int | None = None,
@@ -125,8 +139,12 @@ class MotionCraft:
 
         ``seconds`` defaults to the longest audio's duration, else :data:`DEFAULT_TEXT_SECONDS`.
         ``guidance`` maps condition names (``text``, ``speech``, ``music``) to weights; a single number
-        sets the text weight; missing ones use the defaults (text: the authors' ``1 + 6.5·t/1000``;
-        a branch: its plugin's default). ``scales`` are the branches' residual scales (default 1).
+        sets the text weight; missing ones use the defaults (text: the authors' ``1 + 6.5·t/T`` for the
+        model's ``T`` diffusion steps; a branch: its plugin's default). ``guidance_form`` combines several
+        conditions ``"nested"`` (text, then text with each control: the default, :data:`DEFAULT_GUIDANCE_FORM`)
+        or ``"independent"`` (each against the null). ``scales`` are the branches' residual scales (default 1).
+        A timeline prompt that would get no frame (its start within half a frame of the next start or of
+        the end) is a :class:`ConfigError`.
         ``precision="bf16"`` runs the denoiser under bfloat16 autocast (faster on GPUs and CPUs with bf16
         units; slower on CPUs without them).
         """
@@ -140,10 +158,12 @@ class MotionCraft:
         seconds = self._duration(seconds, conditions)
         segments = build_timeline(texts, None if at is None else [float(a) for a in at], seconds)
         num_frames = max(1, round(seconds * FPS))
+        form = self._guidance_form(guidance_form)
         x = self._sample_long([segments], [num_frames], conditions, seed=seed, steps=steps, sampler=sampler,
-                              guidance=guidance, scales=scales, window=window, overlap=overlap, precision=precision,
-                              progress=progress)[0]
-        return self._to_motion(x, segments, conditions, seed=seed, steps=steps, sampler=sampler, precision=precision)
+                              guidance=guidance, guidance_form=form, scales=scales, window=window, overlap=overlap,
+                              precision=precision, progress=progress)[0]
+        return self._to_motion(x, segments, conditions, seed=seed, steps=steps, sampler=sampler, precision=precision,
+                               guidance_form=form)
 
     def generate_batch(
         self,
@@ -154,6 +174,7 @@ class MotionCraft:
         steps: int = 50,
         sampler: str = "ddim",
         guidance: Mapping[str, float] | float | None = None,
+        guidance_form: str | None = None,
         window: int | None = None,
         overlap: int | None = None,
         precision: str = "fp32",
@@ -167,9 +188,12 @@ class MotionCraft:
             raise ConfigError(f"got {len(lengths)} durations for {len(prompts)} prompts")
         timelines = [build_timeline([p], None, s) for p, s in zip(prompts, lengths, strict=True)]
         frames = [max(1, round(s * FPS)) for s in lengths]
+        form = self._guidance_form(guidance_form)
         xs = self._sample_long(timelines, frames, {}, seed=seed, steps=steps, sampler=sampler, guidance=guidance,
-                               scales=None, window=window, overlap=overlap, precision=precision, progress=progress)
-        return [self._to_motion(x, tl, {}, seed=seed, steps=steps, sampler=sampler, precision=precision, index=i)
+                               guidance_form=form, scales=None, window=window, overlap=overlap, precision=precision,
+                               progress=progress)
+        return [self._to_motion(x, tl, {}, seed=seed, steps=steps, sampler=sampler, precision=precision, index=i,
+                                guidance_form=form)
                 for i, (x, tl) in enumerate(zip(xs, timelines, strict=True))]
 
     # -- internals -------------------------------------------------------------------------
@@ -225,10 +249,17 @@ class MotionCraft:
             if name in given:
                 weights[name] = float(given[name])
             elif name == "text":
-                weights[name] = motioncraft_guidance_schedule()
+                weights[name] = motioncraft_guidance_schedule(self.diffusion.num_steps)
             else:
                 weights[name] = float(self.branch_guidance.get(name, 2.5))
         return weights
+
+    @staticmethod
+    def _guidance_form(form: str | None) -> str:
+        form = DEFAULT_GUIDANCE_FORM if form is None else form
+        if form not in GUIDANCE_FORMS:
+            raise ConfigError(f"unknown guidance form {form!r}; expected one of {', '.join(GUIDANCE_FORMS)}")
+        return form
 
     def _autocast(self, precision: str) -> Callable[[], Any]:
         if precision not in PRECISIONS:
@@ -249,17 +280,16 @@ class MotionCraft:
 
     @torch.no_grad()
     def _sample_long(self, timelines: list[list[Segment]], frames: list[int], conditions: dict[str, Condition], *,
-                     seed: int, steps: int, sampler: str, guidance, scales, window, overlap, precision,
-                     progress) -> list[Tensor]:
+                     seed: int, steps: int, sampler: str, guidance, guidance_form, scales, window, overlap,
+                     precision, progress) -> list[Tensor]:
         """Normalised samples ``(F_i, 322)`` for each timeline, window by window."""
         autocast = self._autocast(precision)
         size = self._window_size(window, conditions)
         overlap = size // 4 if overlap is None else int(overlap)
         plans = []
         for timeline, total in zip(timelines, frames, strict=True):
-            bounds = [min(max(round(s.start * FPS), 0), total) for s in timeline] + [total]
-            spans = [(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
-            plans.append(plan_windows(spans, size, overlap))
+            # one span per prompt (a prompt without frames is refused), so Window.segment indexes the timeline
+            plans.append(plan_windows(frame_spans(timeline, total, FPS), size, overlap))
         drive = self._sampler(sampler, steps)
         generator = torch.Generator(device=self.device).manual_seed(int(seed))
         outputs = [torch.zeros(total, FRAME_DIM, device=self.device) for total in frames]
@@ -278,7 +308,7 @@ class MotionCraft:
                 known[row, : w.known] = outputs[i][w.start : w.start + w.known]
                 known_mask[row, : w.known] = True
             conds = {m: self._window_features(c, wins, length) for m, c in conditions.items()}
-            denoiser = self._denoiser(captions, frame_mask, conds, guidance, scales)
+            denoiser = self._denoiser(captions, frame_mask, conds, guidance, guidance_form, scales)
 
             def step_progress(done: int, _total: int, base: int = r * drive.num_steps) -> None:
                 if progress is not None:
@@ -303,17 +333,22 @@ class MotionCraft:
         return feats.to(self.device), mask.to(self.device)
 
     def _denoiser(self, captions: list[str | None], frame_mask: Tensor, conds: dict[str, tuple[Tensor, Tensor]],
-                  guidance, scales):
+                  guidance, guidance_form: str, scales) -> PinnedDenoiser:
         has_text = any(c is not None for c in captions)
         text = self.model.encode_text(captions) if has_text else None
         conditioned = self.controlled.guided(text, conds, frame_mask, scales)
-        names = (["text"] if has_text else []) + list(conds)
-        if not names:
-            return lambda x_t, t: conditioned(x_t, t, {})
-        return ClassifierFreeGuidance(conditioned, self._guidance(guidance, names))
+        names = (["text"] if has_text else []) + list(conds)  # nested guidance builds on the text
+        if names:
+            denoiser = ClassifierFreeGuidance(conditioned, guidance_terms(self._guidance(guidance, names), guidance_form))
+        else:
+            def denoiser(x_t: Tensor, t: Tensor) -> Tensor:
+                return conditioned(x_t, t, {})
+        # values the training data never had: neutral (0 in the model's space) at every step
+        return PinnedDenoiser(denoiser, ~self.model.present)
 
     def _to_motion(self, x: Tensor, timeline: list[Segment], conditions: dict[str, Condition], *, seed: int,
-                   steps: int, sampler: str, precision: str = "fp32", index: int = 0) -> Motion:
+                   steps: int, sampler: str, precision: str = "fp32", index: int = 0,
+                   guidance_form: str = DEFAULT_GUIDANCE_FORM) -> Motion:
         data = self.model.denormalize(x).float().cpu()
         if not torch.isfinite(data).all():
             raise InputFileError("generation produced non-finite values; the model weights may be corrupt",
@@ -324,8 +359,10 @@ class MotionCraft:
             **self.sources,
         }
         meta = {"source": "motioncraft.generate", "seed": int(seed), "steps": int(steps), "sampler": sampler,
-                "precision": precision, "batch_index": int(index), "generation": json.dumps(provenance, sort_keys=True)}
-        return Motion(data=data.contiguous(), fps=FPS, present=self.model.present.cpu().clone(), meta=meta)
+                "precision": precision, "guidance_form": guidance_form, "batch_index": int(index),
+                "generation": json.dumps(provenance, sort_keys=True)}
+        motion = Motion(data=data.contiguous(), fps=FPS, present=self.model.present.cpu().clone(), meta=meta)
+        return motion.neutralized()  # never-present values: the neutral raw value, whatever the statistics
 
 
 def _default_device() -> torch.device:

@@ -45,6 +45,31 @@ def build_timeline(texts: list[str | None], starts: list[float] | None, seconds:
     return [Segment(t, s, e) for t, s, e in zip(texts, starts, ends, strict=True)]
 
 
+def frame_spans(segments: list[Segment], num_frames: int, fps: float) -> list[tuple[int, int]]:
+    """Frames ``[start, end)`` of each segment in a motion of ``num_frames`` frames, one span per segment.
+
+    Segment ``i`` starts at frame ``round(start_i * fps)``. A prompt that would get no frame — its start
+    within half a frame of the next prompt's or of the motion's end — is a :class:`ConfigError` naming it:
+    dropping it would silently lose what was asked for, and merging captions would give the model a
+    caption nobody wrote.
+    """
+    bounds = [min(max(round(s.start * fps), 0), num_frames) for s in segments] + [num_frames]
+    spans = list(zip(bounds[:-1], bounds[1:], strict=True))
+    for i, (segment, (first, end)) in enumerate(zip(segments, spans, strict=True)):
+        if end > first:
+            continue
+        after = (
+            f"prompt {i + 2} at {segments[i + 1].start:g} s"
+            if i + 1 < len(segments)
+            else f"the motion ends at {num_frames / fps:g} s"
+        )
+        raise ConfigError(
+            f"prompt {i + 1} ({segment.text!r}) would get no frames: it starts at {segment.start:g} s and {after}, "
+            f"less than half a frame (1/{fps:g} s) later; start prompts at least one frame apart and before the end"
+        )
+    return spans
+
+
 def parse_at(value: str) -> list[float]:
     """``"0,4,7.5"`` → ``[0.0, 4.0, 7.5]``."""
     try:

@@ -7,9 +7,17 @@ not copied, so the backbone stays untouched) plus the encoded condition, which e
 zero-initialised linear ``cond_dim -> 12 * D_b`` (one projection per body part: speech should drive
 hands and head differently from legs, which a single projection broadcast to the parts could only do
 through a learned part embedding added regardless of the condition). The output of branch block
-``i`` passes a zero-initialised linear ``D_b -> D_b`` (shared by the parts) and becomes the residual
-added to the input of backbone block ``i``, multiplied by the branch's ``scale``. At initialisation
-every residual is exactly zero, so attaching a branch does not change the backbone's output.
+``i`` passes a zero-initialised linear, the *bridge* (:data:`BRIDGES`), and becomes the residual added to
+the input of backbone block ``i``, multiplied by the branch's ``scale``. At initialisation every residual
+is exactly zero, so attaching a branch does not change the backbone's output.
+
+Bridges: ``"part"`` (default) is one ``D_b×D_b`` linear shared by the 12 parts (each part's residual is a
+map of that part's own branch token; 4,160 parameters per block at D_b = 64); ``"latent"`` is the paper's
+``D_m×D_m`` linear on the whole latent ``D_m = 12·D_b`` (every part's residual may read every part;
+590,592 parameters per block at D_b = 64, 142× more). The default stays ``part``: it is what the shipped
+recipes and every branch saved so far use (a ``branch.json`` without ``bridge`` loads as ``part``), and
+the branch blocks' own graph attention already mixes the parts before the bridge. ``bridge: latent`` in
+a stage-2 recipe trains the paper's form.
 
 Alignment of a condition with the motion (the paper's position mask ``M_c``): condition and motion both
 start at time 0. Motion frame ``f`` (at ``f / motion_fps`` s) takes the condition frame
@@ -30,7 +38,8 @@ from __future__ import annotations
 import copy
 import math
 import warnings
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
+from types import MappingProxyType
 from typing import Any
 
 import torch
@@ -57,6 +66,24 @@ def zero_linear(in_dim: int, out_dim: int) -> nn.Linear:
     return layer
 
 
+class LatentBridge(nn.Linear):
+    """A zero-initialised ``D_m×D_m`` linear on part tokens ``(..., 12, D_b)`` flattened to ``D_m = 12·D_b``."""
+
+    def __init__(self, part_dim: int):
+        super().__init__(NUM_PARTS * part_dim, NUM_PARTS * part_dim)
+        nn.init.zeros_(self.weight)
+        nn.init.zeros_(self.bias)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return super().forward(x.flatten(-2)).view_as(x)
+
+
+#: The branch-to-backbone projections by name, each built from ``D_b`` (module docstring).
+BRIDGES: Mapping[str, Callable[[int], nn.Module]] = MappingProxyType(
+    {"part": lambda part_dim: zero_linear(part_dim, part_dim), "latent": LatentBridge}
+)
+
+
 def expected_condition_frames(num_frames: int, feature_rate: float, motion_fps: float = FPS) -> int:
     """Condition frames spanning ``num_frames`` motion frames: ``round(F * feature_rate / motion_fps)``, half up."""
     return int(math.floor(num_frames * feature_rate / motion_fps + 0.5))
@@ -71,8 +98,9 @@ def condition_position_mask(
     exists (``i(f) < length``) and is valid. ``mask=None`` means every frame is valid (batch size 1).
     """
     device = mask.device if mask is not None else None
-    f = torch.arange(num_frames, device=device, dtype=torch.float64)
-    index = torch.floor(f * (feature_rate / motion_fps) + 0.5).long()
+    # the frame arithmetic in float64 on the CPU (exact for hours of frames; MPS has no float64)
+    f = torch.arange(num_frames, dtype=torch.float64)
+    index = torch.floor(f * (feature_rate / motion_fps) + 0.5).long().to(device)
     inside = index < length
     if mask is None:
         return inside.unsqueeze(0)
@@ -89,7 +117,8 @@ class ControlBranch(nn.Module):
     backbone's ``block_residuals``.
 
     Attributes: ``modality`` (name used in messages and by :class:`MultiControlBranch`), ``scale`` (default
-    multiplier of the residuals), ``feature_rate`` / ``motion_fps`` (for ``M_c``), ``encoder_ref`` and
+    multiplier of the residuals), ``bridge`` (a :data:`BRIDGES` name), ``feature_rate`` / ``motion_fps`` (for
+    ``M_c``), ``encoder_ref`` and
     ``encoder_args`` (how the encoder was built; branch files record them), ``backbone_id`` (fingerprint of
     the backbone it was trained against, when known).
     """
@@ -108,16 +137,20 @@ class ControlBranch(nn.Module):
         encoder_ref: str | None = None,
         encoder_args: Mapping[str, Any] | None = None,
         backbone_id: str | None = None,
+        bridge: str = "part",
     ):
         super().__init__()
         self.blocks = nn.ModuleList(blocks)
         if not len(self.blocks):
             raise ConfigError("a control branch needs at least one block")
+        if bridge not in BRIDGES:
+            raise ConfigError(f"bridge must be one of {', '.join(BRIDGES)}, got {bridge!r}")
         if not feature_rate > 0 or not motion_fps > 0:
             raise ConfigError(f"feature_rate and motion_fps must be positive, got {feature_rate} and {motion_fps}")
         self.encoder = encoder
         self.cond_proj = zero_linear(cond_dim, NUM_PARTS * part_dim)
-        self.zero_projs = nn.ModuleList(zero_linear(part_dim, part_dim) for _ in self.blocks)
+        self.bridge = bridge
+        self.zero_projs = nn.ModuleList(BRIDGES[bridge](part_dim) for _ in self.blocks)
         self.part_dim, self.cond_dim = part_dim, cond_dim
         self.feature_rate, self.motion_fps = float(feature_rate), float(motion_fps)
         self.scale = float(scale)
@@ -172,6 +205,7 @@ class ControlBranch(nn.Module):
         cond_dim: int | None = None,
         encoder_options: Mapping[str, Any] | None = None,
         motion_fps: float = FPS,
+        bridge: str = "part",
     ) -> ControlBranch:
         """A new branch for a plugin's :class:`~motioncraft.plugins.spec.ModalitySpec` (its encoder and defaults).
 
@@ -200,6 +234,7 @@ class ControlBranch(nn.Module):
             modality=spec.name,
             encoder_ref=spec.encoder_ref,
             encoder_args=args,
+            bridge=bridge,
         )
 
     @property

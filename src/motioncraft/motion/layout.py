@@ -13,6 +13,8 @@ import torch
 
 FRAME_DIM = 322
 FPS = 30.0
+#: The value every absent frame value (``present`` False) holds: rest pose, neutral face, mean shape.
+NEUTRAL_VALUE = 0.0
 
 #: Contiguous slices of one frame, in storage order.
 SLICES: MappingProxyType[str, slice] = MappingProxyType(

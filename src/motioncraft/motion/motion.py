@@ -201,6 +201,15 @@ class Motion:
     def clone(self) -> Motion:
         return self._replace(self.data.clone())
 
+    def neutralized(self) -> Motion:
+        """The motion with every absent value (``present`` False) set to :data:`~motioncraft.motion.layout.NEUTRAL_VALUE`.
+
+        Absent values are fill, not data; files are written from this form so that whatever a producer left
+        there (e.g. a network's prediction for values its training data never had) never reaches them.
+        """
+        data = self.data.masked_fill(~self.present, layout.NEUTRAL_VALUE)
+        return self._replace(data)
+
     # ----------------------------------------------------------------- files
     def save(self, path: str | Path, convention: str = "mc", *, overwrite: bool = False) -> Path:
         """Write an npz in ``convention`` (``"mc"`` lossless native, ``"amass"`` or ``"beat2"``) atomically."""

@@ -35,8 +35,8 @@ def resample_motion(data: torch.Tensor, src_fps: float, dst_fps: float) -> torch
     """Resample ``(..., F, 322)`` motion from ``src_fps`` to ``dst_fps`` (see the module docstring).
 
     Equal rates return a bit-exact copy; output frames that coincide with a source frame (e.g. every
-    frame of 120 -> 30 fps) are copied bit-exactly too. Interpolation runs in float64 and the result
-    has the input's dtype and device.
+    frame of 120 -> 30 fps) are copied bit-exactly too. Interpolation runs in float64 on the CPU (some
+    accelerators have no float64) and the result has the input's dtype and device.
     """
     if data.ndim < 2 or data.shape[-1] != FRAME_DIM:
         raise ValueError(f"expected a (..., F, {FRAME_DIM}) motion tensor, got {tuple(data.shape)}")
@@ -46,20 +46,20 @@ def resample_motion(data: torch.Tensor, src_fps: float, dst_fps: float) -> torch
         return data.clone()
 
     # Source position of each output frame, as (k * src) / dst so exact hits stay exact.
-    pos = torch.arange(num_out, dtype=torch.float64, device=data.device) * src_fps / dst_fps
+    pos = torch.arange(num_out, dtype=torch.float64) * src_fps / dst_fps
     i0 = pos.floor().long().clamp_(max=data.shape[-2] - 1)
     i1 = (i0 + 1).clamp_(max=data.shape[-2] - 1)
     w = (pos - i0.to(torch.float64)).clamp_(0.0, 1.0)
 
-    x = data.to(torch.float64)
+    x = data.to("cpu", torch.float64)
     x0 = x.index_select(-2, i0)
     x1 = x.index_select(-2, i1)
     out = torch.empty_like(x0)
 
-    lin = torch.tensor(_LIN_DIMS, device=data.device)
+    lin = torch.tensor(_LIN_DIMS)
     out[..., lin] = torch.lerp(x0[..., lin], x1[..., lin], w[:, None])
 
-    rot = torch.tensor(_ROT_DIMS, device=data.device)
+    rot = torch.tensor(_ROT_DIMS)
     r0 = x0[..., rot].unflatten(-1, (-1, 3))
     r1 = x1[..., rot].unflatten(-1, (-1, 3))
     # imported here: roma pulls in torch._dynamo (~1 s), which `import motioncraft.motion` should not pay
@@ -67,9 +67,9 @@ def resample_motion(data: torch.Tensor, src_fps: float, dst_fps: float) -> torch
 
     out[..., rot] = slerp_axis_angle(r0, r1, w[:, None]).flatten(-2)
 
-    out = out.to(data.dtype)
-    exact = (w == 0)[:, None]
-    return torch.where(exact, data.index_select(-2, i0), out)
+    out = out.to(device=data.device, dtype=data.dtype)
+    exact = (w == 0)[:, None].to(data.device)
+    return torch.where(exact, data.index_select(-2, i0.to(data.device)), out)
 
 
 def _as_fps(name: str, value: float) -> float:

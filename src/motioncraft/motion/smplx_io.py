@@ -16,7 +16,8 @@ exact for SMPL-X). Only the first 50 expression coefficients go into the express
 filled from SMPL-X files. A slot is marked present only when the file holds it: hands when the file
 has them, face only with ``expressions``. Saving writes an extra ``motioncraft_present`` (322,) bool
 key so that fill written for an absent slot (e.g. zero expressions in a BEAT2 file made from a
-face-less motion) does not come back as data; other readers ignore the key.
+face-less motion) does not come back as data; other readers ignore the key. Absent values are always
+written as the neutral 0 (:meth:`~motioncraft.motion.motion.Motion.neutralized`), whatever the motion held.
 
 Every problem with a file raises :class:`~motioncraft.errors.InputFileError` naming the file; files
 are opened with ``allow_pickle=False`` only.
@@ -118,7 +119,7 @@ def save_motion(motion: Motion, path: str | Path, *, convention: str = "mc", ove
     per-frame betas are averaged); ``mc`` keeps everything.
     """
     _check_convention(convention)
-    arrays = _WRITERS[convention](motion)
+    arrays = _WRITERS[convention](motion.neutralized())  # absent values are written as the neutral 0
     path = Path(path)
     with atomic_path(path, overwrite=overwrite) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(fh, **arrays)

@@ -126,22 +126,27 @@ def align_to_motion(
         keep = min(length, num_frames)
         out = F.pad(h[..., :keep], (0, num_frames - keep))
         return out, F.pad(valid[:, :keep], (0, num_frames - keep)) > 0
+    # frame arithmetic in float64 on the CPU (exact for long recordings); only integer indices and float32
+    # (or the input's) weights go to the device, which may have no float64 at all (Apple's MPS)
     if ratio > 1.0:
         # window f covers feature frames [ceil(f r - r/2), ceil((f + 1) r - r/2)): a partition centred on f r
-        dtype = torch.float32 if h.device.type == "mps" else torch.float64
-        f = torch.arange(num_frames + 1, device=h.device, dtype=torch.float64)
+        f = torch.arange(num_frames + 1, dtype=torch.float64)
         bounds = torch.ceil(f * ratio - ratio / 2).clamp(0, length).long()
-        weight = valid.to(dtype).unsqueeze(1)
-        sums = F.pad(torch.cumsum(h.to(dtype) * weight, -1), (1, 0))
-        counts = F.pad(torch.cumsum(weight, -1), (1, 0))
-        total = sums[..., bounds[1:]] - sums[..., bounds[:-1]]
-        count = counts[..., bounds[1:]] - counts[..., bounds[:-1]]
-        return (total / count.clamp_min(1.0)).to(h.dtype), count[:, 0] > 0.5
-    position = torch.arange(num_frames, device=h.device, dtype=torch.float64) * ratio
+        first, width = bounds[:-1], bounds[1:] - bounds[:-1]
+        taps = torch.arange(max(int(width.max()), 1))
+        index = (first[:, None] + taps).clamp(max=length - 1).to(h.device)  # (F, W): each window's frames
+        in_window = (taps < width[:, None]).to(h.device)
+        dtype = torch.promote_types(h.dtype, torch.float32)
+        weight = valid.to(dtype)[:, index] * in_window  # (B, F, W)
+        total = (h.to(dtype)[..., index] * weight.unsqueeze(1)).sum(-1)  # a direct sum per window, in order
+        count = weight.sum(-1)
+        return (total / count.clamp_min(1.0).unsqueeze(1)).to(h.dtype), count > 0.5
+    position = torch.arange(num_frames, dtype=torch.float64) * ratio
     lower = position.floor().long().clamp(max=length - 1)
     upper = (lower + 1).clamp(max=length - 1)
-    frac = (position - lower).clamp(0.0, 1.0).to(h.dtype)
-    inside = (position <= length - 0.5).to(h.dtype)  # beyond the last feature frame's half-period: missing
+    frac = (position - lower).clamp(0.0, 1.0).to(device=h.device, dtype=h.dtype)
+    inside = (position <= length - 0.5).to(device=h.device, dtype=h.dtype)  # past the last frame's half-period
+    lower, upper = lower.to(h.device), upper.to(h.device)
     weight = valid.to(h.dtype)
     w_lo, w_hi = weight[:, lower] * (1 - frac) * inside, weight[:, upper] * frac * inside
     norm = (w_lo + w_hi).unsqueeze(1)

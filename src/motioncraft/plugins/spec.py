@@ -33,6 +33,9 @@ class BranchDefaults:
     scale: float = 1.0
     #: default guidance weight of this condition at generation time
     guidance: float = 2.5
+    #: body parts (``motioncraft.motion.layout.PART_NAMES``) whose encoders/decoders also train with
+    #: ``unfreeze: local_parts``, the paper's Local-Unfreeze: those the signal drives (speech: hands, face)
+    local_parts: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -82,6 +85,10 @@ class ModalitySpec:
             out.append(f"recipes must look like 'package:folder', got {self.recipes!r}")
         if not isinstance(self.branch, BranchDefaults) or self.branch.num_blocks < 1:
             out.append("branch must be a BranchDefaults with num_blocks >= 1")
+        elif not isinstance(self.branch.local_parts, tuple) or not all(
+            isinstance(p, str) for p in self.branch.local_parts
+        ):
+            out.append(f"branch.local_parts must be a tuple of body-part names, got {self.branch.local_parts!r}")
         return out
 
     # -- lazy access to the heavy parts -------------------------------------------------

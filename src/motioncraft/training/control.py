@@ -3,16 +3,27 @@
 ``ControlTraining(backbone="runs/t2m-tiny-synth/model", modality="speech")`` loads the stage-1 bundle,
 builds a :class:`~motioncraft.models.control_branch.ControlBranch` from the installed plugin's spec and
 trains it with the stage-1 loss (x0 prediction, masked MSE) on ``MotionDataModule(task="s2g"|"m2d")``
-batches. ``unfreeze`` selects what else trains (table :data:`UNFREEZE`):
+batches. ``unfreeze`` selects what else trains (table :data:`UNFREEZE`; the names follow the paper's
+Local-Unfreeze ablation, its table of additional ablations):
 
 * ``"none"`` (default): only the branch. The base model (part encoders/decoders, blocks, text encoder)
   has ``requires_grad=False``, stays in eval mode (no dropout), is never in the optimiser and is left
   out of Lightning checkpoints, so it is bit-identical after training and branches stay hot-swappable.
-* ``"local"``: also the backbone's part encoders and decoders (the authors' code).
-* ``"full"``: everything stage 1 trained (the paper's ablation).
+* ``"local_parts"``: the paper's Local-Unfreeze ✓ row: also the part encoders and decoders of the body
+  parts the control drives (``unfreeze_parts``, default the plugin's ``BranchDefaults.local_parts``: hands
+  and face for speech, hands for music). The parts' weights are packed in one tensor per layer, so the
+  other parts' entries get no gradient and are restored after every optimiser step: they stay
+  bit-identical (weight decay included).
+* ``"all_parts"``: the paper's Local-Unfreeze ✗ row (the authors' code): every part encoder and decoder.
+  This was called ``"local"`` before; that name is refused with the new one.
+* ``"full"``: everything stage 1 trained.
 
-With ``local``/``full`` the backbone changes, so :class:`ExportBranch` also writes the tuned model
+With any mode but ``none`` the backbone changes, so :class:`ExportBranch` also writes the tuned model
 bundle next to the branch, and the branch records the tuned backbone's id.
+
+``bridge`` picks the branch's zero-initialised output projections (see
+:mod:`motioncraft.models.control_branch`): ``"part"`` (default, one ``D_b×D_b`` map shared by the parts)
+or ``"latent"`` (the paper's ``D_m×D_m`` on the whole latent).
 
 Conditions are dropped for classifier-free guidance: the control with probability ``cond_dropout``
 (a dropped row has no branch residual, exactly what guidance's "off" means), the text according to
@@ -26,7 +37,8 @@ model's space (the statistics it was trained and generates with) before the loss
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -34,27 +46,41 @@ import lightning as L
 import numpy as np
 import torch
 from lightning.pytorch.utilities import rank_zero_only
-from torch import Tensor
+from torch import Tensor, nn
 
 from motioncraft.checkpoints import load_model, read_bundle_config, save_model, state_fingerprint
 from motioncraft.checkpoints.branch import save_branch
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
 from motioncraft.errors import ConfigError
-from motioncraft.models.control_branch import ControlBranch
+from motioncraft.models.control_branch import BRIDGES, ControlBranch
 from motioncraft.models.controlled import ControlledModel
-from motioncraft.motion.layout import FRAME_DIM
-from motioncraft.training.diffusion import DiffusionTraining
+from motioncraft.motion.layout import FRAME_DIM, PART_NAMES
+from motioncraft.training.diffusion import DiffusionTraining, batch_captions
 from motioncraft.training.text_to_motion import SeededSteps
 
-Unfreeze = Literal["none", "local", "full"]
+Unfreeze = Literal["none", "local_parts", "all_parts", "full"]
 TextGuidanceTraining = Literal["independent", "joint", "never"]
+_PART_CODECS = ("backbone.encoder.", "backbone.decoder.")
 
-#: What trains besides the branch: name prefixes inside the base model, or None for "what stage 1 trained".
-UNFREEZE: dict[str, tuple[str, ...] | None] = {
-    "none": (),
-    "local": ("backbone.encoder.", "backbone.decoder."),
-    "full": None,
+
+@dataclass(frozen=True)
+class UnfreezeMode:
+    """What trains besides the branch: parameters of the base model under ``prefixes`` (None: every one stage 1
+    trained), and with ``per_part`` only the entries of the ``unfreeze_parts`` body parts."""
+
+    prefixes: tuple[str, ...] | None
+    per_part: bool = False
+
+
+#: The stage-2 ``unfreeze`` modes (module docstring), named after the paper's Local-Unfreeze ablation.
+UNFREEZE: dict[str, UnfreezeMode] = {
+    "none": UnfreezeMode(()),
+    "local_parts": UnfreezeMode(_PART_CODECS, per_part=True),
+    "all_parts": UnfreezeMode(_PART_CODECS),
+    "full": UnfreezeMode(None),
 }
+#: Former ``unfreeze`` names and what they are called now.
+RENAMED_UNFREEZE: dict[str, str] = {"local": "all_parts"}
 #: How stage 2 drops the text, from the control's keep mask and a draw of the text's own dropout.
 TEXT_KEEP: dict[str, Callable[[Tensor, Callable[[], Tensor]], Tensor]] = {
     "independent": lambda keep_control, draw: draw(),
@@ -62,7 +88,7 @@ TEXT_KEEP: dict[str, Callable[[Tensor, Callable[[], Tensor]], Tensor]] = {
     "never": lambda keep_control, draw: torch.zeros_like(keep_control),
 }
 #: Hyperparameters that must match when resuming from a checkpoint.
-_LAYOUT_KEYS = ("modality", "num_blocks", "cond_dim", "unfreeze", "encoder")
+_LAYOUT_KEYS = ("modality", "num_blocks", "cond_dim", "unfreeze", "unfreeze_parts", "bridge", "encoder")
 _BASE_PREFIX = "model.base."
 _BACKBONE_ID_KEY = "motioncraft_backbone_id"
 
@@ -74,7 +100,10 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         backbone: folder of the stage-1 model bundle (``<run>/model``).
         modality: the condition modality; its plugin must be installed.
         num_blocks, cond_dim: branch size (default: the plugin's :class:`BranchDefaults`).
-        unfreeze: ``"none"`` | ``"local"`` | ``"full"``.
+        unfreeze: ``"none"`` | ``"local_parts"`` | ``"all_parts"`` | ``"full"`` (module docstring).
+        unfreeze_parts: with ``local_parts``, the body parts whose encoders/decoders train (default: the
+            plugin's ``BranchDefaults.local_parts``).
+        bridge: ``"part"`` (default) or ``"latent"``: the branch's output projections.
         encoder: extra constructor options of the plugin's condition encoder (e.g. ``{hidden_dim: 64}``).
         cond_dropout, text_dropout, text_guidance_training: condition dropout for guidance.
         lr, min_lr, weight_decay, warmup_steps: Adam with linear warm-up and cosine decay, as stage 1.
@@ -90,6 +119,8 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         num_blocks: int | None = None,
         cond_dim: int | None = None,
         unfreeze: Unfreeze = "none",
+        unfreeze_parts: Sequence[str] | None = None,
+        bridge: str = "part",
         encoder: dict[str, Any] | None = None,
         cond_dropout: float = 0.1,
         text_dropout: float | None = None,
@@ -104,8 +135,17 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         aux_loss_weight: float = 0.01,
     ):
         super().__init__()
+        if unfreeze in RENAMED_UNFREEZE:
+            raise ConfigError(
+                f"unfreeze {unfreeze!r} is now called {RENAMED_UNFREEZE[unfreeze]!r} (every part encoder/decoder, the "
+                "paper's Local-Unfreeze ✗ row); the paper's ✓ row (only the parts the control drives) is 'local_parts'"
+            )
         if unfreeze not in UNFREEZE:
             raise ConfigError(f"unfreeze must be one of {', '.join(UNFREEZE)}, got {unfreeze!r}")
+        if unfreeze_parts is not None and unfreeze != "local_parts":
+            raise ConfigError(f"unfreeze_parts applies to unfreeze='local_parts' only, not {unfreeze!r}")
+        if bridge not in BRIDGES:
+            raise ConfigError(f"bridge must be one of {', '.join(BRIDGES)}, got {bridge!r}")
         if text_guidance_training not in TEXT_KEEP:
             raise ConfigError(
                 f"text_guidance_training must be one of {', '.join(TEXT_KEEP)}, got {text_guidance_training!r}"
@@ -121,10 +161,11 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         registry = Registry.discover()
         self.spec = registry.get(modality)  # PluginError naming the package when it is missing
         self.plugin_record = next(r for r in registry.records if r.name == modality and r.ok)
+        self.local_parts = self._local_parts(unfreeze, unfreeze_parts)
         base = load_model(backbone)
         self.source_backbone_id = state_fingerprint(base.backbone)
         self._stage1_trainable = {n for n, p in base.named_parameters() if p.requires_grad}
-        branch = ControlBranch.for_modality(base.backbone, self.spec, num_blocks, cond_dim, encoder)
+        branch = ControlBranch.for_modality(base.backbone, self.spec, num_blocks, cond_dim, encoder, bridge=bridge)
         self.model = ControlledModel(base, {modality: branch})
         self.schedule = stage1_schedule(backbone, diffusion_steps, beta_start, beta_end)
         self.diffusion = GaussianDiffusion(**self.schedule)
@@ -141,16 +182,53 @@ class ControlTraining(SeededSteps, DiffusionTraining):
     def branch(self) -> ControlBranch:
         return self.model.branches[self.hparams.modality]
 
+    def _local_parts(self, unfreeze: str, given: Sequence[str] | None) -> tuple[str, ...]:
+        if unfreeze != "local_parts":
+            return ()
+        if isinstance(given, str):
+            raise ConfigError(f"unfreeze_parts must be a list of body-part names, got {given!r}")
+        parts = tuple(self.spec.branch.local_parts if given is None else given)
+        unknown = [p for p in parts if p not in PART_NAMES]
+        if unknown or not parts:
+            what = f"unknown body part(s) {', '.join(map(repr, unknown))}" if unknown else "no body parts"
+            source = "unfreeze_parts" if given is not None else f"the {self.spec.name} plugin's BranchDefaults.local_parts"
+            raise ConfigError(f"unfreeze='local_parts' needs body parts: {source} gives {what}; "
+                              f"choose from {', '.join(PART_NAMES)}")
+        return parts
+
     def _freeze(self) -> None:
-        prefixes = UNFREEZE[self.hparams.unfreeze]
+        mode = UNFREEZE[self.hparams.unfreeze]
         for name, p in self.model.base.named_parameters():
-            p.requires_grad_(name in self._stage1_trainable if prefixes is None else name.startswith(prefixes))
+            if mode.prefixes is None:
+                p.requires_grad_(name in self._stage1_trainable)
+            else:
+                p.requires_grad_(name.startswith(mode.prefixes))
         self.branch.requires_grad_(True)
+        #: packed part-layer parameters (local_parts) with buffers of their trainable entries and frozen values
+        self._part_params: list[tuple[nn.Parameter, str, str]] = []
+        if not mode.per_part:
+            return
+        backbone = self.model.base.backbone
+        for layer in (backbone.encoder, backbone.decoder):
+            masks = layer.part_masks(self.local_parts)
+            for name, p in layer.named_parameters():
+                i = len(self._part_params)
+                self.register_buffer(f"_part_mask_{i}", masks[name], persistent=False)
+                self.register_buffer(f"_part_frozen_{i}", p.detach().clone(), persistent=False)
+                p.register_hook(lambda grad, i=i: grad * getattr(self, f"_part_mask_{i}").to(grad.dtype))
+                self._part_params.append((p, f"_part_mask_{i}", f"_part_frozen_{i}"))
+
+    def on_train_batch_end(self, outputs: Any, batch: Any, batch_idx: int) -> None:
+        # the other parts' entries got no gradient; undo anything the optimiser did to them (weight decay)
+        with torch.no_grad():
+            for p, mask, frozen in self._part_params:
+                p.copy_(torch.where(getattr(self, mask), p, getattr(self, frozen).to(p.dtype)))
+        super().on_train_batch_end(outputs, batch, batch_idx)
 
     def train(self, mode: bool = True) -> ControlTraining:
         """Train mode for what trains; the frozen base stays in eval mode (no dropout)."""
         super().train(mode)
-        prefixes = UNFREEZE[self.hparams.unfreeze]
+        prefixes = UNFREEZE[self.hparams.unfreeze].prefixes
         if prefixes is not None:
             self.model.base.eval()
             for name, child in self.model.base.named_modules():
@@ -222,7 +300,7 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         noise = torch.randn(x0.shape, device=x0.device, dtype=x0.dtype, generator=generator)
         x_t = self.diffusion.q_sample(x0, t, noise)
         keep_c, keep_t = self._keep_masks(b, x0.device, generator)
-        captions = [c if k else None for c, k in zip(batch["caption"], keep_t.tolist(), strict=True)]
+        captions = [c if k else None for c, k in zip(batch_captions(batch), keep_t.tolist(), strict=True)]
         text = self.model.base.encode_text(captions)
         conds = {modality: (batch["cond"][modality], batch["cond_mask"][modality])}
         pred = self.model(
@@ -248,7 +326,9 @@ class ControlTraining(SeededSteps, DiffusionTraining):
                 del state[key]
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        saved = checkpoint.get("hyper_parameters", {})
+        saved = dict(checkpoint.get("hyper_parameters", {}))
+        if saved.get("unfreeze") in RENAMED_UNFREEZE:
+            saved["unfreeze"] = RENAMED_UNFREEZE[saved["unfreeze"]]
         mine = dict(self.hparams)
         diffs = [
             f"{k}={saved[k]!r} (this recipe: {mine.get(k)!r})"
@@ -307,7 +387,7 @@ class ControlTraining(SeededSteps, DiffusionTraining):
 class ExportBranch(L.Callback):
     """At the end of ``fit``, write the branch to ``dirpath`` (default ``<default_root_dir>/branch``).
 
-    When the backbone was tuned (``unfreeze`` local/full) the tuned model bundle goes to ``model_dirpath``
+    When the backbone was tuned (any ``unfreeze`` but none) the tuned model bundle goes to ``model_dirpath``
     (default ``<default_root_dir>/model``); the branch then only fits that model.
     """
 

@@ -12,6 +12,14 @@ from motioncraft.errors import MotionCraftError
 from motioncraft.training.optim import adam_with_cosine
 
 
+def batch_captions(batch: dict[str, Any]) -> list[str | None]:
+    """The batch's captions with ``None`` for sequences that have none (datasets give ``""``).
+
+    A captionless sequence then trains as an unconditional row, like a caption dropped for guidance.
+    """
+    return [c if isinstance(c, str) and c.strip() else None for c in batch["caption"]]
+
+
 class NonFiniteLossError(MotionCraftError):
     """Training produced a NaN/inf loss; raised after the last good checkpoint was kept."""
 

@@ -12,7 +12,8 @@ from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
 from motioncraft.errors import ConfigError
 from motioncraft.models.config import BackboneConfig
 from motioncraft.models.text_to_motion import TextToMotionModel
-from motioncraft.training.diffusion import DiffusionTraining, NonFiniteLossError  # noqa: F401 - re-exported
+from motioncraft.training.diffusion import DiffusionTraining, batch_captions
+from motioncraft.training.diffusion import NonFiniteLossError  # noqa: F401 - re-exported
 from motioncraft.training.optim import cosine_with_warmup  # noqa: F401 - re-exported
 
 
@@ -102,7 +103,7 @@ class TextToMotion(SeededSteps, DiffusionTraining):
         t = torch.randint(0, self.diffusion.num_steps, (b,), device=x0.device, generator=generator)
         noise = torch.randn(x0.shape, device=x0.device, dtype=x0.dtype, generator=generator)
         x_t = self.diffusion.q_sample(x0, t, noise)
-        captions: list[str | None] = list(batch["caption"])
+        captions = batch_captions(batch)  # captionless sequences: unconditional rows
         if self.training and self.hparams.cond_dropout > 0:
             keep = condition_dropout(b, self.hparams.cond_dropout, generator=generator).tolist()
             captions = [c if k else None for c, k in zip(captions, keep, strict=True)]

@@ -24,5 +24,6 @@ SPEC = ModalitySpec(
     dataset_ref="motioncraft_music.dataset:MusicWindows",
     recipes="motioncraft_music:recipes",
     input_suffixes=(".wav", ".flac", ".ogg", ".mp3"),
-    branch=BranchDefaults(num_blocks=3),
+    # the paper's Local-Unfreeze for music-to-dance: the hands' encoders/decoders
+    branch=BranchDefaults(num_blocks=3, local_parts=("left_hand", "right_hand")),
 )

@@ -24,5 +24,6 @@ SPEC = ModalitySpec(
     dataset_ref="motioncraft_speech.dataset:SpeechWindows",
     recipes="motioncraft_speech:recipes",
     input_suffixes=(".wav", ".flac", ".ogg", ".mp3"),
-    branch=BranchDefaults(num_blocks=2),
+    # the paper's Local-Unfreeze for speech-to-gesture: the hands' and the face's encoders/decoders
+    branch=BranchDefaults(num_blocks=2, local_parts=("left_hand", "right_hand", "face")),
 )

@@ -3,7 +3,8 @@
 # zero-initialised links, 35-dim music features, 120-frame windows stride 30, 10% condition dropout. The paper
 # gives no stage-2 optimiser settings; we reuse stage 1's (Adam 2e-4 -> 2e-5 cosine, batch 64 per GPU).
 # Needs the stage-1 model (recipe t2m/mix-mcbench) in runs/t2m-mix-mcbench/model. Writes runs/m2d-mcbench/branch.
-# Paper ablation: model.init_args.unfreeze=local (authors' code) or full.
+# Paper ablation (Local-Unfreeze): model.init_args.unfreeze=local_parts (✓: hands) or all_parts
+# (✗: every part encoder/decoder, the authors' code), or full; model.init_args.bridge=latent: D_m x D_m bridge.
 modalities: [music]
 seed_everything: 0
 model:

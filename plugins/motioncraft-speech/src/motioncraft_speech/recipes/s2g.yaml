@@ -3,7 +3,8 @@
 # 2-dim prosody features, 64-frame windows stride 64, 10% condition dropout. The paper gives no stage-2
 # optimiser settings; we reuse stage 1's (Adam 2e-4 -> 2e-5 cosine, batch 64 per GPU). max_steps is our choice.
 # Needs the stage-1 model (recipe t2m/mix-mcbench) in runs/t2m-mix-mcbench/model. Writes runs/s2g-mcbench/branch.
-# Paper ablation: model.init_args.unfreeze=local (authors' code) or full.
+# Paper ablation (Local-Unfreeze): model.init_args.unfreeze=local_parts (✓: hands + face) or all_parts
+# (✗: every part encoder/decoder, the authors' code), or full; model.init_args.bridge=latent: D_m x D_m bridge.
 modalities: [speech]
 seed_everything: 0
 model:
