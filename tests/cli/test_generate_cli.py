@@ -159,3 +159,27 @@ def test_text_generation_to_npz_skips_the_heavy_imports(tiny_model, tmp_path):
     assert result.returncode == 0, result.stderr
     assert "HEAVY \n" in result.stdout + "\n", result.stdout
     assert (tmp_path / "out" / "motion.npz").is_file()
+
+
+def test_guidance_form_flag_reaches_the_sampler_and_the_sidecar(model_dir, branch_dirs, tmp_path):
+    speech = _speech(tmp_path / "talk.wav")
+    base = ["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(speech),
+            "--text", "a person talks", "--steps", "1", "--no-progress"]
+    from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
+
+    other = next(f for f in GUIDANCE_FORMS if f != DEFAULT_GUIDANCE_FORM)
+    assert main([*base, "--out", str(tmp_path / "default")]) == 0
+    assert main([*base, "--guidance-form", other, "--out", str(tmp_path / "other")]) == 0
+    forms = [json.loads((tmp_path / name / "motion.json").read_text())["guidance_form"] for name in ("default", "other")]
+    assert forms == [DEFAULT_GUIDANCE_FORM, other]
+    a, b = (np.load(tmp_path / name / "motion.npz")["poses"] for name in ("default", "other"))
+    assert not np.array_equal(a, b)
+    with pytest.raises(SystemExit):
+        main([*base, "--guidance-form", "joint", "--out", str(tmp_path / "bad")])
+
+
+def test_a_timeline_prompt_without_frames_is_one_error(tiny_model, tmp_path):
+    with pytest.raises(ConfigError, match=r"prompt 2 \('then sits down'\) would get no frames"):
+        main(["--model", str(tiny_model), "--text", "a person walks", "--text", "then sits down", "--at", "0,1.99",
+              "--seconds", "2", "--steps", "1", "--out", str(tmp_path / "o"), "--no-progress"])
+    assert not (tmp_path / "o").exists()

@@ -12,6 +12,7 @@ import torch
 
 from motioncraft.checkpoints import save_model
 from motioncraft.data.store import DatasetWriter, MotionStore
+from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
 from motioncraft.errors import ConfigError
 from motioncraft.evaluation.evaluator import DatasetId, TextMotionEvaluator, dataset_id, save_evaluator
 from motioncraft.evaluation.report import RESULTS_JSON, RESULTS_MD, write_results
@@ -289,6 +290,26 @@ def test_s2g_through_the_pipeline_with_a_speech_branch(speech_data):
     model = results["rows"][1]
     assert model["counts"]["fid_b"] == {"num_real": 4, "num_generated": 4}
     assert math.isfinite(model["metrics"]["fid_b"]["mean"]) and model["metrics"]["face_l2"]["mean"] > 0
+    assert results["protocol"]["guidance_form"] == DEFAULT_GUIDANCE_FORM
+
+
+def test_the_guidance_form_is_a_protocol_setting(speech_data):
+    from motioncraft.generation.pipeline import MotionCraft
+    from motioncraft.models.control_branch import ControlBranch
+    from motioncraft.plugins.registry import Registry
+    from motioncraft.testing.models import randomize
+
+    base = tiny_model()
+    branch = randomize(ControlBranch.for_modality(base.backbone, Registry.discover().get("speech"), cond_dim=8)).eval()
+    mc = MotionCraft(base, {"speech": branch})
+    rows = {}
+    for form in GUIDANCE_FORMS:
+        results = evaluate(mc, speech_data, EvalSettings(task="s2g", repeats=1, steps=1, max_samples=4, guidance_form=form))
+        assert results["protocol"]["guidance_form"] == form
+        rows[form] = results["rows"][1]["metrics"]["fid_b"]["mean"]
+    assert rows["nested"] != rows["independent"]
+    with pytest.raises(ConfigError, match="guidance_form must be one of nested, independent"):
+        EvalSettings(task="s2g", guidance_form="joint")
 
 
 def test_text_only_scores_the_backbone_without_its_branch(speech_data):

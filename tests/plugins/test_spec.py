@@ -101,6 +101,7 @@ def _valid() -> ModalitySpec:
         ({"dataset_ref": "x"}, "dataset_ref"),
         ({"recipes": "no-colon"}, "recipes"),
         ({"branch": BranchDefaults(num_blocks=0)}, "num_blocks"),
+        ({"branch": BranchDefaults(local_parts="face")}, "local_parts"),
     ],
 )
 def test_problems_name_each_bad_field(changes: dict, fragment: str) -> None:

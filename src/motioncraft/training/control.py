@@ -58,7 +58,6 @@ from motioncraft.motion.layout import FRAME_DIM, PART_NAMES
 from motioncraft.training.diffusion import DiffusionTraining, batch_captions
 from motioncraft.training.text_to_motion import SeededSteps
 
-Unfreeze = Literal["none", "local_parts", "all_parts", "full"]
 TextGuidanceTraining = Literal["independent", "joint", "never"]
 _PART_CODECS = ("backbone.encoder.", "backbone.decoder.")
 
@@ -118,7 +117,7 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         modality: str,
         num_blocks: int | None = None,
         cond_dim: int | None = None,
-        unfreeze: Unfreeze = "none",
+        unfreeze: str = "none",  # not a Literal: a former name must reach the check that names its successor
         unfreeze_parts: Sequence[str] | None = None,
         bridge: str = "part",
         encoder: dict[str, Any] | None = None,

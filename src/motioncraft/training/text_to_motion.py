@@ -12,8 +12,11 @@ from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
 from motioncraft.errors import ConfigError
 from motioncraft.models.config import BackboneConfig
 from motioncraft.models.text_to_motion import TextToMotionModel
-from motioncraft.training.diffusion import DiffusionTraining, batch_captions
-from motioncraft.training.diffusion import NonFiniteLossError  # noqa: F401 - re-exported
+from motioncraft.training.diffusion import (
+    DiffusionTraining,
+    NonFiniteLossError,  # noqa: F401 - re-exported
+    batch_captions,
+)
 from motioncraft.training.optim import cosine_with_warmup  # noqa: F401 - re-exported
 
 
