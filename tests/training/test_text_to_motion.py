@@ -151,3 +151,16 @@ def test_exported_config_records_the_representation_and_reloads_it():
     old = {k: v for k, v in config.items() if k != "representation"}
     assert TextToMotionModel.from_config(old).representation.is_identity
     assert "representation" not in tiny_module().model.config()
+
+
+def test_a_sequence_without_caption_trains_as_an_unconditional_row(monkeypatch):
+    # on 7fcffa7 the dataset's "" reached the text backend: "caption 1 is empty"
+    module = tiny_module()
+    seen: list[list] = []
+    original = module.model.encode_text
+    monkeypatch.setattr(module.model, "encode_text", lambda captions: seen.append(list(captions)) or original(captions))
+    batch = clip_batch(num=3)
+    batch["caption"] = ["a person waves", "", "  "]
+    out = module.diffusion_loss(batch, torch.Generator().manual_seed(0))
+    assert torch.isfinite(out["loss"]) and seen == [["a person waves", None, None]]
+    out["loss"].backward()
