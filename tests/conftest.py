@@ -97,3 +97,36 @@ try:
         _hypothesis_settings.load_profile("ci")
 except ImportError:  # pragma: no cover - hypothesis is a dev dependency
     pass
+
+
+# -- phone, browser and video audio, encoded in the test by the ffmpeg binary imageio-ffmpeg bundles ------------
+#: container suffix -> audio codec: AAC in M4A (phones), Opus in WebM (browsers), AAC in H.264 MP4/MOV videos
+MEDIA_AUDIO_CODECS = {"m4a": "aac", "webm": "libopus", "mp4": "aac", "mov": "aac"}
+_VIDEO = ("-c:v", "libx264", "-pix_fmt", "yuv420p")
+
+
+def _encode_media(source: Path, out: Path, *, audio: bool = True, video_seconds: float = 2.0) -> Path:
+    import subprocess
+
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg", reason="needs the ffmpeg binary imageio-ffmpeg bundles")
+    suffix = out.suffix.lstrip(".")
+    video = suffix in ("mp4", "mov")
+    inputs, outputs = [], []  # ffmpeg wants every input before the output options
+    if audio:
+        inputs += ["-i", str(source)]
+        outputs += ["-map", "0:a", "-c:a", MEDIA_AUDIO_CODECS[suffix]]
+    if video:
+        picture = "color=c=gray:s=64x48:r=25" + ("" if audio else f":d={video_seconds}")
+        inputs += ["-f", "lavfi", "-i", picture]
+        outputs += ["-map", f"{int(audio)}:v", *_VIDEO] + (["-shortest"] if audio else [])
+    cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y", *inputs, *outputs]
+    subprocess.run([*cmd, str(out)], check=True, capture_output=True)
+    return out
+
+
+@pytest.fixture(scope="session")
+def encode_media():
+    """``encode_media(source, out, audio=True)``: encode an audio file as ``out`` by its suffix (m4a, webm, mp4,
+    mov; :data:`MEDIA_AUDIO_CODECS`); mp4/mov get a grey picture, ``audio=False`` a video without sound.
+    Skips the test when imageio-ffmpeg (the ``render`` extra) is not installed."""
+    return _encode_media

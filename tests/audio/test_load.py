@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
 import tracemalloc
 from pathlib import Path
 
@@ -196,9 +197,9 @@ def test_missing_directory_and_empty(tmp_path: Path) -> None:
 def test_text_file_is_not_audio(tmp_path: Path) -> None:
     path = tmp_path / "notes.wav"
     path.write_text("this is a transcript, not audio\n" * 20)
-    with pytest.raises(InputFileError, match="not an audio file") as err:
+    with pytest.raises(InputFileError, match="not an audio file in a format libsndfile or FFmpeg recognises") as err:
         load_audio(path)
-    assert str(path) in str(err.value)
+    assert str(path) in str(err.value) and "\n" not in str(err.value)
     with pytest.raises(InputFileError, match="not an audio file"):
         audio_duration(path)
 
@@ -288,6 +289,51 @@ def test_unreadable_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Non
         path.chmod(0)
     with pytest.raises(InputFileError, match="permission denied"):
         load_audio(path)
+
+
+# -- phone, browser and video audio: FFmpeg through PyAV ---------------------------------------
+
+MEDIA = ["m4a", "webm", "mp4", "mov"]
+
+
+@pytest.mark.parametrize("suffix", MEDIA)
+def test_phone_browser_and_video_audio_is_decoded_by_ffmpeg(tmp_path: Path, suffix: str, encode_media) -> None:
+    source = write(tmp_path / "source.wav", np.stack([tone(440, 44100, 2.5), tone(440, 44100, 2.5)], axis=1), 44100)
+    path = encode_media(source, tmp_path / f"clip.{suffix}")
+    with pytest.raises(sf.LibsndfileError):
+        sf.info(path)  # libsndfile refuses these containers: FFmpeg (PyAV) decodes them
+    y, sr = load_audio(path, target_sr=16000)
+    assert sr == 16000 and y.dtype == np.float32 and y.ndim == 1
+    assert abs(len(y) / sr - 2.5) < 1 / 30  # the audio's length within one motion frame (encoder padding cut)
+    assert abs(peak_hz(y, sr) - 440) < 3 and 0.4 < np.abs(y).max() < 0.6
+    info = audio_info(path)
+    assert info.format == suffix.upper() and info.subtype == {"webm": "OPUS"}.get(suffix, "AAC")
+    assert info.channels == 2 and abs(info.duration - 2.5) < 0.05
+    blocks = list(iter_audio(path, block_seconds=0.5))
+    assert max(len(b) for b in blocks) <= 0.5 * 16000 + 2048 and abs(sum(map(len, blocks)) - len(y)) <= 1
+
+
+def test_a_video_without_sound_is_one_clear_error(tmp_path: Path, encode_media) -> None:
+    path = encode_media(None, tmp_path / "screen.mp4", audio=False)
+    with pytest.raises(InputFileError, match="is a video without a sound track") as err:
+        load_audio(path)
+    assert err.value.path == path and "\n" not in str(err.value)
+
+
+def test_truncated_m4a_is_refused(tmp_path: Path, encode_media) -> None:
+    path = encode_media(write(tmp_path / "s.wav", tone(440, 44100, 3.0), 44100), tmp_path / "a.m4a")
+    data = path.read_bytes()
+    (tmp_path / "cut.m4a").write_bytes(data[: len(data) // 2])
+    with pytest.raises(InputFileError, match="cut.m4a"):
+        load_audio(tmp_path / "cut.m4a")
+
+
+def test_without_pyav_the_error_says_what_to_install(tmp_path: Path, encode_media, monkeypatch) -> None:
+    path = encode_media(write(tmp_path / "s.wav", tone(440, 44100, 1.0), 44100), tmp_path / "voice.m4a")
+    monkeypatch.setitem(sys.modules, "av", None)  # as if PyAV were not installed
+    with pytest.raises(InputFileError, match="pip install av") as err:
+        load_audio(path)
+    assert str(err.value).startswith(f"{path}: is not an audio file in a format libsndfile recognises")
 
 
 # -- real files -------------------------------------------------------------------------------

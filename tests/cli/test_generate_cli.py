@@ -112,6 +112,53 @@ def test_mp4_with_speech_has_an_audio_stream_of_the_right_duration(model_dir, br
     assert len(sidecar["inputs"]["speech"]["sha256"]) == 64
 
 
+@pytest.mark.parametrize("suffix", ["m4a", "webm", "mp4", "mov"])
+def test_phone_browser_and_video_audio_gives_motion_of_its_length(model_dir, branch_dirs, tmp_path, suffix,
+                                                                    encode_media):
+    from motioncraft.audio import load_audio
+
+    media = encode_media(_speech(tmp_path / "talk.wav", seconds=1.7, sr=44100), tmp_path / f"talk.{suffix}")
+    samples, sr = load_audio(media, target_sr=16000)
+    out = tmp_path / "out"
+    assert main(["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(media),
+                 "--steps", "1", "--out", str(out), "--no-progress"]) == 0
+    motion = Motion.load(out / "motion.npz")
+    assert abs(motion.num_frames - len(samples) / sr * 30) <= 1 and abs(motion.num_frames - 1.7 * 30) <= 1
+
+
+def test_a_video_without_sound_is_one_clear_error(model_dir, branch_dirs, tmp_path, encode_media):
+    video = encode_media(None, tmp_path / "screen.mp4", audio=False)
+    out = tmp_path / "out"
+    with pytest.raises(InputFileError, match="screen.mp4: is a video without a sound track") as err:
+        main(["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(video),
+              "--steps", "1", "--out", str(out), "--no-progress"])
+    assert "\n" not in str(err.value) and not out.exists()
+
+
+def test_the_default_npz_opens_upright_in_a_z_up_tool(tiny_model, tmp_path, monkeypatch):
+    """``generate`` writes AMASS (Z-up) by default: a standing frame has its head above its feet along +Z, read
+    with numpy and scipy only (rest skeleton turned by the file's root_orient)."""
+    import torch
+    from scipy.spatial.transform import Rotation
+
+    from motioncraft.generation.pipeline import MotionCraft
+    from motioncraft.motion import layout
+    from motioncraft.skeleton.rest_pose import rest_joints
+
+    standing = torch.zeros(30, layout.FRAME_DIM)  # our Y-up world: zero pose stands upright, soles at y = 0
+    standing[:, layout.SLICES["trans"]] = torch.tensor([0.0, 1.3, 0.0])
+    monkeypatch.setattr(MotionCraft, "generate", lambda self, *a, **k: Motion(standing.clone()))
+    out = tmp_path / "out"
+    assert main(["--model", str(tiny_model), "--text", "a person stands still", "--out", str(out), "--no-progress"]) == 0
+    with np.load(out / "motion.npz", allow_pickle=False) as z:
+        root, trans, betas, body = z["root_orient"][0], z["trans"][0], z["betas"], z["pose_body"][0]
+    assert not body.any()
+    rest = rest_joints(torch.from_numpy(betas), dtype=torch.float64).numpy()
+    world = Rotation.from_rotvec(root).apply(rest - rest[0]) + rest[0] + trans
+    head, feet = world[15], world[[10, 11]].mean(axis=0)
+    assert head[2] - feet[2] > 1.3 and np.hypot(*(head[:2] - feet[:2])) < 0.1
+
+
 def test_speech_without_a_speech_branch_names_it(tiny_model, tmp_path):
     audio = _speech(tmp_path / "talk.wav")
     with pytest.raises(ConfigError, match="no speech branch"):

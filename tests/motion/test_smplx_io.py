@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from scipy.spatial.transform import Rotation
 
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.motion import layout
 from motioncraft.motion.motion import Motion
-from motioncraft.motion.smplx_io import detect_convention, load_motion, save_motion
+from motioncraft.motion.smplx_io import DEFAULT_CONVENTION, detect_convention, load_motion, save_motion
+from motioncraft.skeleton.fk import joint_positions
+from motioncraft.skeleton.rest_pose import rest_joints
+from motioncraft.testing.numerics import assert_close_ulps
 
 BEAT2_SAMPLE = (
     Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "beat2" / "smplxflame_30" / "2_scott_0_1_1.npz"
@@ -62,17 +67,29 @@ def _present(*slots: str) -> torch.Tensor:
 
 
 # --------------------------------------------------------------------------- AMASS
+def _independent_z_to_y(root_orient: np.ndarray, trans: np.ndarray, betas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """AMASS's Z-up root and translation expressed Y-up, with scipy's rotations (not MotionCraft's)."""
+    turn = Rotation.from_rotvec([-math.pi / 2, 0.0, 0.0])  # Z-up -> Y-up
+    pelvis = rest_joints(torch.from_numpy(betas), dtype=torch.float64)[..., 0, :].numpy()  # the root turns about it
+    root = (turn * Rotation.from_rotvec(root_orient)).as_rotvec()
+    return root, turn.apply(pelvis + trans) - pelvis
+
+
 def test_amass_poses_are_placed_in_mc_bench_slots(tmp_path: Path) -> None:
     arrays = _amass_arrays()
     m = load_motion(_write(tmp_path, arrays))
     poses = arrays["poses"].astype(np.float32)
     assert m.num_frames == 10 and m.fps == 120.0
-    np.testing.assert_array_equal(m.root_orient.numpy(), poses[:, 0:3])
     np.testing.assert_array_equal(m.slot("pose_body").numpy(), poses[:, 3:66])
     np.testing.assert_array_equal(m.pose_jaw.numpy(), poses[:, 66:69])
     np.testing.assert_array_equal(m.slot("pose_hand").numpy(), poses[:, 75:165])  # eyes 69:75 dropped
-    np.testing.assert_array_equal(m.trans.numpy(), arrays["trans"].astype(np.float32))
     np.testing.assert_array_equal(m.betas.numpy(), np.tile(arrays["betas"][:10].astype(np.float32), (10, 1)))
+    # the root and translation come turned from AMASS's Z-up into our Y-up world
+    root, trans = _independent_z_to_y(arrays["poses"][:, 0:3], arrays["trans"], arrays["betas"][:10])
+    same = Rotation.from_rotvec(m.root_orient.double().numpy()).inv() * Rotation.from_rotvec(root)
+    assert same.magnitude().max() < 1e-6  # radians: float32 rounding of the stored axis-angle
+    # float64 computed in another order, then rounded to float32: within 1 ULP of |trans| (2 for safety)
+    assert_close_ulps(m.trans, trans.astype(np.float32), ulps=2, scale=np.abs(trans).max(axis=0))
     assert (m.face_expr == 0).all() and (m.face_shape == 0).all()
     assert torch.equal(m.present, _present(*AMASS_PRESENT))
     assert m.meta == {"source": "amass", "gender": "female"}
@@ -101,6 +118,8 @@ def test_amass_split_keys(tmp_path: Path) -> None:
     base = {"trans": np.zeros((n, 3)), "mocap_frame_rate": 30.0}
     m = load_motion(_write(tmp_path, {**split, **base}, "body.npz"))
     np.testing.assert_array_equal(m.slot("pose_body").numpy(), split["pose_body"].astype(np.float32))
+    root, _ = _independent_z_to_y(split["root_orient"], base["trans"], np.zeros(10))
+    assert (Rotation.from_rotvec(m.root_orient.double().numpy()).inv() * Rotation.from_rotvec(root)).magnitude().max() < 1e-6
     assert torch.equal(m.present, _present("root_orient", "pose_body", "trans"))  # no hands, no jaw in the file
     full = {
         **split,
@@ -170,9 +189,87 @@ def test_round_trip(tmp_path: Path, convention: str, slots: tuple[str, ...]) -> 
     path = m.save(tmp_path / f"{convention}.npz", convention)
     assert detect_convention(np.load(path, allow_pickle=False).files) == convention
     back = Motion.load(path)
-    assert torch.equal(back.data, m.data)  # float32 values survive bit-exactly
+    turned = ("root_orient", "trans") if convention == "amass" else ()
+    for slot in layout.SLICES:
+        if slot in turned:
+            # turned to Z-up and back in float64 between two float32 roundings: <= 1 ULP of the slot's values
+            assert_close_ulps(back.slot(slot), m.slot(slot), ulps=2, scale=m.slot(slot).abs().max().clamp(min=1.0))
+        else:
+            assert torch.equal(back.slot(slot), m.slot(slot)), slot  # float32 values survive bit-exactly
     assert back.fps == 60.0 and torch.equal(back.present, m.present)
     assert back.meta["gender"] == "male" and back.meta["source"] == convention
+
+
+HEAD, FEET = 15, [10, 11]
+
+
+def _standing(frames: int = 3) -> Motion:
+    """A person standing still in MotionCraft's Y-up world, soles on the floor y = 0, facing +Z."""
+    data = torch.zeros(frames, layout.FRAME_DIM)
+    data[:, layout.SLICES["trans"]] = torch.tensor([0.5, 1.30, -0.25])  # the rest soles are at y = -1.30
+    data[:, layout.SLICES["betas"]] = torch.linspace(-0.5, 0.5, 10)
+    return Motion(data)
+
+
+def _z_up_head_and_feet(path: Path, frame: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Head and mean foot joint of a zero-body-pose frame of an AMASS npz, read as a Z-up tool does:
+    numpy and scipy only (no MotionCraft reader), ``R(root_orient) (J - J0) + J0 + trans`` on the rest joints."""
+    with np.load(path, allow_pickle=False) as z:
+        assert not z["poses"][frame, 3:].any()  # zero body pose: the rest skeleton, rotated by the root only
+        root, trans, betas = z["root_orient"][frame], z["trans"][frame], z["betas"]
+    rest = rest_joints(torch.from_numpy(betas), dtype=torch.float64).numpy()
+    world = Rotation.from_rotvec(root).apply(rest - rest[0]) + rest[0] + trans
+    return world[HEAD], world[FEET].mean(axis=0)
+
+
+def test_amass_files_are_written_z_up(tmp_path: Path) -> None:
+    path = _standing().save(tmp_path / "standing.npz", "amass")
+    with np.load(path, allow_pickle=False) as z:
+        np.testing.assert_allclose(z["root_orient"], [[math.pi / 2, 0, 0]] * 3, atol=1e-6)  # AMASS's upright
+        np.testing.assert_array_equal(z["poses"][:, 0:3], z["root_orient"])
+    head, feet = _z_up_head_and_feet(path)
+    assert head[2] - feet[2] > 1.3  # head ~1.55 m above the feet along +Z
+    assert np.hypot(*(head[:2] - feet[:2])) < 0.1  # ... and straight above them
+
+
+def test_a_hand_built_amass_standing_figure_reads_upright(tmp_path: Path) -> None:
+    frames = 4
+    poses = np.zeros((frames, 165))
+    poses[:, 0:3] = [math.pi / 2, 0.0, 0.0]  # how AMASS stores a person standing in its Z-up world
+    trans = np.tile([0.2, 0.3, 0.95], (frames, 1))
+    path = _write(tmp_path, {"poses": poses, "trans": trans, "betas": np.zeros(16), "mocap_frame_rate": 120.0,
+                             "gender": np.bytes_(b"neutral")})
+    m = load_motion(path)
+    torch.testing.assert_close(m.root_orient, torch.zeros(frames, 3), atol=1e-6, rtol=0)
+    joints = joint_positions(m.data.double())
+    assert (joints[:, HEAD, 1] - joints[:, FEET, 1].mean(dim=1) > 1.3).all()  # upright along our +Y
+
+
+def test_real_beat2_sample_is_y_up() -> None:
+    """BEAT2's files are in the SMPL-X frame (+Y up): read without turning, the speaker stands along +Y."""
+    if not BEAT2_SAMPLE.is_file():
+        pytest.skip(f"BEAT2 sample not found at {BEAT2_SAMPLE} (team-only sample data)")
+    m = load_motion(BEAT2_SAMPLE)
+    with np.load(BEAT2_SAMPLE, allow_pickle=False) as raw:
+        np.testing.assert_array_equal(m.root_orient.numpy(), raw["poses"][:, 0:3])  # no change of axes
+    joints = joint_positions(m.data[::30].double())
+    up = (joints[:, HEAD] - joints[:, FEET].mean(dim=1)).mean(dim=0)
+    assert up[1] > 1.2 and abs(up[0]) < 0.3 and abs(up[2]) < 0.3, up
+
+
+def test_one_default_convention_for_api_and_cli(tmp_path: Path) -> None:
+    import inspect
+
+    from motioncraft.cli.generate import build_parser
+    from motioncraft.export import export_format_for
+
+    assert DEFAULT_CONVENTION == "amass"
+    assert inspect.signature(Motion.save).parameters["convention"].default == DEFAULT_CONVENTION
+    assert inspect.signature(save_motion).parameters["convention"].default == DEFAULT_CONVENTION
+    assert build_parser().get_default("npz_convention") == DEFAULT_CONVENTION
+    assert export_format_for(tmp_path / "x.npz") == DEFAULT_CONVENTION
+    path = _standing().save(tmp_path / "default.npz")
+    assert detect_convention(np.load(path, allow_pickle=False).files) == "amass"
 
 
 def test_written_files_follow_the_conventions(tmp_path: Path) -> None:
@@ -190,7 +287,7 @@ def test_absent_slots_stay_absent_through_smplx_files(tmp_path: Path) -> None:
     # A face-less motion written as BEAT2 gets zero expressions; they must not come back as data.
     m = _motion_for(AMASS_PRESENT)
     back = Motion.load(m.save(tmp_path / "b.npz", "beat2"))
-    assert not back.is_present("face_expr") and torch.equal(back.data, m.data)
+    assert not back.is_present("face_expr") and torch.equal(back.data, m.data)  # Y-up as we are: no rounding
 
 
 def test_unknown_convention_is_a_config_error(tmp_path: Path) -> None:

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import imageio.v3 as iio
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from motioncraft.errors import ConfigError, InputFileError, MotionCraftError, OutputExistsError
 from motioncraft.render import RENDER_STYLES, build_scene, probe_video, render_motion
@@ -121,3 +124,39 @@ def test_real_beat2_clip_with_its_speech(tmp_path, shared_data):
     motion = Motion.load(motion_file).crop(0, 15)
     info = probe_video(render_motion(motion, tmp_path / "b.mp4", size=SIZE, audio=wav))
     assert info.num_frames == 15 and info.has_audio
+
+
+def _real_layout_amass_standing(path, frames: int = 12):
+    """An npz with every key of an AMASS SMPL-X ``*_stageii.npz`` (SMPL-X N release): a person standing
+    upright in AMASS's Z-up world (root_orient (pi/2, 0, 0), pelvis ~0.95 m above the floor z = 0), turning
+    slowly about the vertical so that the front camera follows a real heading."""
+    rng = np.random.default_rng(0)
+    poses = np.zeros((frames, 165))
+    yaw = np.linspace(0.0, 0.3, frames)  # about the world's +Z: R = Rz(yaw) @ Rx(pi/2)
+    upright = Rotation.from_rotvec([math.pi / 2, 0, 0])
+    poses[:, 0:3] = (Rotation.from_rotvec(np.c_[0 * yaw, 0 * yaw, yaw]) * upright).as_rotvec()
+    poses[:, 3:66] = rng.normal(scale=0.03, size=(frames, 63))
+    trans = np.c_[np.linspace(0, 0.5, frames), np.zeros(frames), np.full(frames, 0.95)]
+    np.savez(
+        path,
+        gender=np.array("neutral"), surface_model_type=np.array("smplx"), mocap_frame_rate=np.array(120.0),
+        mocap_time_length=np.array(frames / 120), markers_latent=np.zeros((53, 3)),
+        latent_labels=np.array(["C7"] * 53), markers_latent_vids=np.zeros(53, np.int64), trans=trans, poses=poses,
+        betas=rng.normal(scale=0.5, size=16), num_betas=np.array(16), root_orient=poses[:, 0:3],
+        pose_body=poses[:, 3:66], pose_hand=poses[:, 75:165], pose_jaw=poses[:, 66:69], pose_eye=poses[:, 69:75],
+    )
+    return path
+
+
+def test_a_real_layout_amass_file_renders_upright(tmp_path):
+    from motioncraft.motion import Motion
+
+    motion = Motion.load(_real_layout_amass_standing(tmp_path / "stand_stageii.npz"))  # as `motioncraft render` reads
+    scene = build_scene(motion, size=SIZE)
+    head, feet = scene.joints[:, 15], scene.joints[:, [10, 11]].mean(axis=1)
+    assert (head[:, 1] - feet[:, 1] > 1.3).all()  # posed joints: head above the feet along the render's up
+    assert abs(scene.floor_y - feet[:, 1].min()) < 0.1  # the floor is under the soles, not beside the body
+    for camera in scene.cameras:  # on screen, every frame: head near the top, feet near the bottom
+        for frame in range(motion.num_frames):
+            (hx, hy), (fx, fy) = camera.project(np.stack([head[frame], feet[frame]]), frame)[0]
+            assert fy - hy > 0.5 * SIZE[1] and abs(fx - hx) < 0.15 * SIZE[1]

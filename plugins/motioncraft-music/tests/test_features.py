@@ -12,6 +12,7 @@ import soundfile as sf
 import motioncraft_music.features as music
 from motioncraft.audio import load_audio
 from motioncraft.errors import InputFileError
+from motioncraft.testing.numerics import assert_close_ulps
 from motioncraft_music.features import (
     BEAT,
     CHROMA,
@@ -77,7 +78,20 @@ def test_chunked_extraction_equals_whole_signal(monkeypatch: pytest.MonkeyPatch)
     y = (0.1 * chords).astype(np.float32) + clicks(100, 20.0)
     whole = extract_features(y, sample_rate=SR)
     monkeypatch.setattr(music, "_CHUNK_FRAMES", 150)  # 4 chunks instead of 1
-    np.testing.assert_allclose(extract_features(y, sample_rate=SR), whole, atol=1e-5)
+    chunked = extract_features(y, sample_rate=SR)
+    # The same frames, computed on other matrix sizes: BLAS and FFT kernels sum in a size- and CPU-dependent
+    # order (AMD EPYC: MFCC values near 467 differ by 6e-5, 1 ULP), so each block is compared to a few float32
+    # ULPs of the magnitude it is computed from. The log-mel spectrogram is floored at -100 dB; the envelope
+    # is a mean of its differences (scale 100 dB); an MFCC is an orthonormal DCT of 128 such values, at most
+    # sqrt(128) * 100 dB. Chroma CENS lies in [0, 1] but comes from a constant-Q transform whose float32 FFT
+    # convolutions of up to 1.6 s filters accumulate rounding over ~15 stages: 128 ULPs at 1 (1.5e-5). A wrong
+    # chunk boundary or context moves these by whole dB or tenths of chroma, orders of magnitude more.
+    mel_db = 100.0
+    assert_close_ulps(chunked[:, ENVELOPE], whole[:, ENVELOPE], ulps=8, scale=mel_db, msg="envelope")
+    assert_close_ulps(chunked[:, MFCC], whole[:, MFCC], ulps=8, scale=np.sqrt(music.N_MELS) * mel_db, msg="mfcc")
+    assert_close_ulps(chunked[:, CHROMA], whole[:, CHROMA], ulps=128, scale=1.0, msg="chroma")
+    # onset peaks and beats are decisions on the envelope, which rounding could flip only at an exact tie
+    np.testing.assert_array_equal(chunked[:, [ONSET_PEAK, BEAT]], whole[:, [ONSET_PEAK, BEAT]])
 
 
 def test_bad_input_is_reported(tmp_path: Path) -> None:

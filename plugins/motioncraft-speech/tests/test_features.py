@@ -11,6 +11,7 @@ import soundfile as sf
 
 import motioncraft_speech.features as speech
 from motioncraft.errors import InputFileError
+from motioncraft.testing.numerics import assert_close_ulps
 from motioncraft_speech.features import ENERGY, FEATURE_DIM, FEATURE_RATE, ONSET, extract_features
 
 DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
@@ -48,7 +49,9 @@ def test_onset_and_energy_land_on_the_frame_where_the_sound_starts(start: float)
 def test_gain_invariant_and_deterministic() -> None:
     y = burst(16000, 3.0, 1.0)
     a = extract_features(y, sample_rate=16000)
-    np.testing.assert_array_equal(a, extract_features(y, sample_rate=16000))
+    np.testing.assert_array_equal(a, extract_features(y, sample_rate=16000))  # the same computation: bit-equal
+    # gain shifts every dB value by the same constant, which the relative energy and the flux cancel: only the
+    # rounding of values up to 100 dB and the -100 dBFS floor (below this noise) remain; 1e-3 is ~1000 ULPs
     np.testing.assert_allclose(extract_features(0.05 * y, sample_rate=16000), a, atol=1e-3)
 
 
@@ -56,7 +59,13 @@ def test_chunked_extraction_equals_whole_signal(monkeypatch: pytest.MonkeyPatch)
     y = burst(22050, 6.0, 1.3) + burst(22050, 6.0, 4.0, noise=0.0)
     whole = extract_features(y, sample_rate=22050)
     monkeypatch.setattr(speech, "_CHUNK_FRAMES", 37)
-    np.testing.assert_array_equal(extract_features(y, sample_rate=22050), whole)
+    chunked = extract_features(y, sample_rate=22050)
+    # Same frames, but the float32 mel projection runs on 37-frame instead of whole-signal matrices, and BLAS
+    # kernels sum in a size- and CPU-dependent order (AMD EPYC: 24/360 values 1 ULP apart). Both channels are
+    # differences of float32 dB values no larger than the -100 dB floors, so rounding scales with 100 dB in
+    # each channel's unit: 8 float32 ULPs of that (<= 1e-5), far below a wrong chunk boundary (>= 0.1).
+    floor_db = -20 * np.log10(speech._ABS_FLOOR)
+    assert_close_ulps(chunked, whole, ulps=8, scale=[floor_db / speech._ENERGY_UNIT_DB, floor_db / speech._ONSET_UNIT_DB])
 
 
 def test_memory_does_not_grow_with_length(tmp_path: Path) -> None:

@@ -1,8 +1,10 @@
 """Read any audio a user has into a validated mono float32 signal at a chosen sample rate.
 
 Files are decoded by ``soundfile`` (libsndfile >= 1.1: WAV PCM/float/8-bit, FLAC, OGG Vorbis/Opus, MP3,
-AIFF, ...). The format is detected from the content, never from the name, so MP3 data inside a ``.wav``
-file loads. No ffmpeg is needed. Channels are averaged to mono, then resampled with soxr (the anti-aliased
+AIFF, ...). What libsndfile does not recognise -- phone and browser recordings (M4A/AAC, WebM/Opus), the
+sound track of a video (MP4, MOV, MKV, ...) -- is decoded by FFmpeg through PyAV (``av``, whose wheels bundle
+FFmpeg: no system ffmpeg is needed). The format is detected from the content, never from the name, so MP3
+data inside a ``.wav`` file loads. Channels are averaged to mono, then resampled with soxr (the anti-aliased
 "HQ" resampler librosa uses by default).
 
 Memory is bounded: files are decoded and resampled in blocks of ``block_seconds`` (``iter_audio``), so
@@ -11,9 +13,9 @@ goes further and hands feature extractors frame-aligned, overlapping chunks, so 
 processed with memory independent of its length.
 
 Every problem with the input raises :class:`~motioncraft.errors.InputFileError` naming the file:
-missing, not a regular file, unreadable, empty, not audio, corrupt or truncated, no samples, NaN/inf
-samples, shorter than :data:`MIN_SECONDS`, longer than ``max_seconds`` (default
-:data:`DEFAULT_MAX_SECONDS`), or silent (peak below :data:`SILENCE_PEAK`).
+missing, not a regular file, unreadable, empty, not audio, a video without a sound track, corrupt or
+truncated, no samples, NaN/inf samples, shorter than :data:`MIN_SECONDS`, longer than ``max_seconds``
+(default :data:`DEFAULT_MAX_SECONDS`), or silent (peak below :data:`SILENCE_PEAK`).
 """
 
 from __future__ import annotations
@@ -57,6 +59,12 @@ _OPEN_ERRORS = {
     3: "is corrupt or truncated (the audio format is recognised but the file is malformed)",
     4: "uses an audio encoding this libsndfile cannot decode",
 }
+# ... of which these are handed to FFmpeg (PyAV): not recognised, or an encoding libsndfile lacks
+_FFMPEG_FALLBACK_CODES = frozenset({1, 4})
+_NOT_AUDIO = (
+    "is not an audio file in a format libsndfile or FFmpeg recognises (WAV, FLAC, OGG, MP3, M4A/AAC, "
+    "WebM/Opus, or a video with a sound track)"
+)
 
 # Integer sample types -> (offset, scale) mapping them to [-1, 1).
 _INT_SCALES = {
@@ -104,10 +112,9 @@ AudioSource = str | os.PathLike[str] | np.ndarray
 
 
 def audio_info(path: str | os.PathLike[str]) -> AudioInfo:
-    """Read only the header of an audio file."""
-    path = Path(path)
-    with _open_file(path) as fh, _open_soundfile(fh, path) as snd:
-        return _info_of(snd, path)
+    """Read only the header of an audio file (for FFmpeg-decoded files ``frames`` is the container's estimate)."""
+    with _open_file_reader(Path(path), None) as reader:
+        return reader.info
 
 
 def audio_duration(path: str | os.PathLike[str]) -> float:
@@ -313,6 +320,7 @@ class _FileReader(_Reader):
         except BaseException:
             self.__exit__()
             raise
+        self.info = info
         super().__init__(path, info.sample_rate, info.channels, info.frames, exact_length=info.format != "MP3")
 
     def blocks(self, blocksize: int) -> Iterator[np.ndarray]:
@@ -351,11 +359,125 @@ class _ArrayReader(_Reader):
             yield self._data[i : i + blocksize]
 
 
+class _FFmpegReader(_Reader):
+    """The first audio stream of anything FFmpeg demuxes (M4A, WebM, MP4/MOV video, ...), through PyAV.
+
+    The container's stream duration is an estimate (``exact_length=False``): lengths are checked while
+    decoding, and the decoded samples are cut to the stream's declared duration when it has one (AAC
+    decodes whole 1024-sample frames, i.e. up to 23 ms of encoder padding past the end).
+    """
+
+    def __init__(self, path: Path, sample_rate: int | None, refused: InputFileError):
+        self._container = _open_with_pyav(path, refused)
+        try:
+            stream = self._stream(path)
+            rate = int(stream.codec_context.sample_rate or stream.rate or 0)
+            channels = len(stream.codec_context.layout.channels) if stream.codec_context.layout else 0
+            if rate <= 0 or channels <= 0:
+                raise InputFileError(f"has an invalid audio stream ({rate} Hz, {channels} channels)", path=path)
+            if sample_rate is not None and sample_rate != rate:
+                raise ConfigError(
+                    f"sample_rate={sample_rate} was given but the file is {rate} Hz; a file's rate "
+                    "comes from its header (target_sr sets the output rate)",
+                    path=path,
+                )
+            self._limit = self._declared_frames(stream, rate)
+        except BaseException:
+            self.__exit__()
+            raise
+        self._stream_ref = stream
+        self.info = AudioInfo(
+            path, rate, channels, self._limit or 0, _format_name(self._container.format.name, path),
+            stream.codec_context.name.upper(),
+        )
+        super().__init__(path, rate, channels, self._limit or 0, exact_length=False)
+
+    def _stream(self, path: Path):
+        audio = self._container.streams.audio
+        if not audio:
+            kinds = sorted({s.type for s in self._container.streams})
+            if "video" in kinds:
+                raise InputFileError("is a video without a sound track (no audio stream to read)", path=path)
+            raise InputFileError(_NOT_AUDIO, path=path)
+        return audio[0]
+
+    def _declared_frames(self, stream, rate: int) -> int | None:
+        if stream.duration is not None and stream.time_base is not None:
+            return round(float(stream.duration * stream.time_base) * rate)
+        if self._container.duration is not None:  # microseconds
+            return round(self._container.duration * rate / 1_000_000)
+        return None
+
+    def blocks(self, blocksize: int) -> Iterator[np.ndarray]:
+        import av
+
+        resampler = av.AudioResampler(format="flt", layout=self._stream_ref.codec_context.layout)
+        pending: list[np.ndarray] = []
+        held = done = 0
+        limit = self._limit
+        try:
+            for frame in self._container.decode(self._stream_ref):
+                for out in resampler.resample(frame):
+                    samples = out.to_ndarray().reshape(-1, self.channels)  # packed float32: (1, n * C)
+                    if limit is not None:
+                        samples = samples[: max(0, limit - done - held)]
+                    pending.append(samples)
+                    held += len(samples)
+                if held >= blocksize:
+                    block = np.concatenate(pending)
+                    done, held, pending = done + len(block), 0, []
+                    yield block
+        except av.error.FFmpegError as exc:
+            raise InputFileError(
+                f"is corrupt or truncated: decoding failed after {(done + held) / self.sample_rate:.2f} s (FFmpeg: {exc})",
+                path=self.name,
+            ) from exc
+        if pending:
+            yield np.concatenate(pending)
+
+    def __exit__(self, *exc: object) -> None:
+        self._container.close()
+
+
+def _format_name(demuxer: str, path: Path) -> str:
+    """FFmpeg names demuxers by family ("mov,mp4,m4a,3gp,3g2,mj2"): the member the file's suffix names, or the first."""
+    names = demuxer.split(",")
+    suffix = path.suffix.lower().lstrip(".")
+    return (suffix if suffix in names else names[0]).upper()
+
+
+def _open_with_pyav(path: Path, refused: InputFileError):
+    """``av.open(path)``; FFmpeg's refusal (or PyAV's absence) is an InputFileError naming the file."""
+    try:
+        import av
+    except ImportError:
+        raise InputFileError(
+            f"{refused.reason}; formats such as M4A/AAC, WebM/Opus and video sound tracks need PyAV: pip install av",
+            path=path,
+        ) from None
+    try:
+        return av.open(str(path), mode="r")
+    except (av.error.FFmpegError, ValueError, OSError, UnicodeDecodeError) as exc:
+        detail = getattr(exc, "strerror", None) or str(exc)
+        raise InputFileError(f"{_NOT_AUDIO} (FFmpeg: {detail})", path=path) from refused
+
+
+class _Refused(InputFileError):
+    """libsndfile does not recognise the file (or lacks its encoding): FFmpeg may still read it."""
+
+
+def _open_file_reader(path: Path, sample_rate: int | None) -> _Reader:
+    try:
+        return _FileReader(path, sample_rate)
+    except _Refused as refused:
+        return _FFmpegReader(path, sample_rate, refused)
+
+
 def _open_source(source: AudioSource, sample_rate: int | None) -> _Reader:
     if isinstance(source, np.ndarray):
         return _ArrayReader(source, sample_rate)
     if isinstance(source, str | os.PathLike):
-        return _FileReader(Path(source), sample_rate)
+        return _open_file_reader(Path(source), sample_rate)
     raise ConfigError(f"audio source must be a file path or a numpy array, got {type(source).__name__}")
 
 
@@ -406,7 +528,7 @@ def _open_soundfile(fh: BinaryIO, path: Path) -> sf.SoundFile:
         return sf.SoundFile(fh)
     except sf.LibsndfileError as exc:
         if _looks_like_mp3(fh) and "MP3" not in sf.available_formats():
-            raise InputFileError(
+            raise _Refused(
                 f"holds MP3 data but this libsndfile ({sf.__libsndfile_version__}) cannot decode MP3; "
                 f"install soundfile >= 0.12.1, whose wheels bundle libsndfile >= {_MP3_MIN_LIBSNDFILE}",
                 path=path,
@@ -414,7 +536,7 @@ def _open_soundfile(fh: BinaryIO, path: Path) -> sf.SoundFile:
         reason = _OPEN_ERRORS.get(
             exc.code, f"cannot be decoded as audio; it may be corrupt or truncated (libsndfile: {exc.error_string})"
         )
-        raise InputFileError(reason, path=path) from exc
+        raise (_Refused if exc.code in _FFMPEG_FALLBACK_CODES else InputFileError)(reason, path=path) from exc
     except (RuntimeError, TypeError, ValueError) as exc:
         raise InputFileError(f"cannot be decoded as audio ({exc})", path=path) from exc
 

@@ -1,7 +1,7 @@
 """``motioncraft export IN --out FILE [--format mc|amass|beat2|bvh]``: convert a motion file for other tools.
 
 ``IN`` is any motion npz :meth:`Motion.load <motioncraft.motion.Motion.load>` reads (MotionCraft ``mc``,
-AMASS SMPL-X, BEAT2). Without ``--format`` the output suffix decides (``.bvh`` -> bvh, ``.npz`` -> mc).
+AMASS SMPL-X, BEAT2). Without ``--format`` the output suffix decides (``.bvh`` -> bvh, ``.npz`` -> amass).
 """
 
 from __future__ import annotations

@@ -46,7 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--guidance", default=None, help="per-condition weights, e.g. text=2.5,speech=2")
     p.add_argument("--scale", default=None, help="per-branch residual scales, e.g. speech=1.0,music=0.5")
     p.add_argument("--format", default="npz", help=f"comma-separated: {', '.join(FORMATS)} (default npz)")
-    p.add_argument("--npz-convention", default="amass", choices=["amass", "beat2", "mc"], help="npz layout (default amass)")
+    # the default is motioncraft.motion.smplx_io.DEFAULT_CONVENTION (not imported here: it would load torch)
+    p.add_argument("--npz-convention", default="amass", choices=["amass", "beat2", "mc"],
+                   help="npz layout: amass (Z up, no face; default), beat2 (Y up, with face) or mc (lossless)")
     p.add_argument("--style", default="skeleton", choices=["skeleton", "mannequin"], help="video style")
     p.add_argument("--out", required=True, help="output folder (refused if it exists, unless --overwrite)")
     p.add_argument("--name", default="motion", help="file name stem (default 'motion')")

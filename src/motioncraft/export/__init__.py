@@ -1,6 +1,6 @@
 """Export motions to the files other tools read: SMPL-X npz (AMASS, BEAT2, lossless ``mc``) and BVH.
 
-    export_motion(motion, "walk.bvh")                 # format from the suffix: .bvh -> bvh, .npz -> mc
+    export_motion(motion, "walk.bvh")                 # format from the suffix: .bvh -> bvh, .npz -> amass
     export_motion(motion, "walk.npz", "amass", overwrite=True)
 
 The npz conventions are those of :meth:`motioncraft.motion.Motion.save`; BVH is documented in
@@ -21,6 +21,7 @@ from motioncraft.errors import ConfigError, MotionCraftError
 from motioncraft.export.bvh import BVH_UNITS, ROTATION_ORDERS, BvhMotion, BvhSkeleton, read_bvh, write_bvh
 from motioncraft.io.atomic import ensure_writable
 from motioncraft.motion.motion import Motion
+from motioncraft.motion.smplx_io import DEFAULT_CONVENTION
 
 __all__ = [
     "BVH_UNITS",
@@ -54,16 +55,16 @@ def _save_npz(convention: str, motion: Motion, path: Path, *, overwrite: bool = 
 EXPORT_FORMATS: Mapping[str, ExportFormat] = MappingProxyType(
     {
         "mc": ExportFormat(".npz", partial(_save_npz, "mc"), "MotionCraft npz, lossless (all 322 values, mask, fps)"),
-        "amass": ExportFormat(".npz", partial(_save_npz, "amass"), "AMASS SMPL-X npz (poses 165, trans, betas)"),
-        "beat2": ExportFormat(".npz", partial(_save_npz, "beat2"), "BEAT2 npz (poses 165, trans, expressions 100)"),
+        "amass": ExportFormat(".npz", partial(_save_npz, "amass"), "AMASS SMPL-X npz, Z up (poses 165, trans, betas)"),
+        "beat2": ExportFormat(".npz", partial(_save_npz, "beat2"), "BEAT2 npz, Y up (poses 165, trans, expressions 100)"),
         "bvh": ExportFormat(".bvh", write_bvh, "BVH, 55 SMPL-X joints incl. fingers, metres, Y up"),
     }
 )
-_SUFFIX_DEFAULTS: Mapping[str, str] = MappingProxyType({".bvh": "bvh", ".npz": "mc"})
+_SUFFIX_DEFAULTS: Mapping[str, str] = MappingProxyType({".bvh": "bvh", ".npz": DEFAULT_CONVENTION})
 
 
 def export_format_for(path: str | Path, fmt: str | None = None) -> str:
-    """Validate ``fmt``, or infer it from ``path``'s suffix (``.bvh`` -> bvh, ``.npz`` -> mc) when None."""
+    """Validate ``fmt``, or infer it from ``path``'s suffix (``.bvh`` -> bvh, ``.npz`` -> amass) when None."""
     if fmt is None:
         suffix = Path(path).suffix.lower()
         if suffix not in _SUFFIX_DEFAULTS:

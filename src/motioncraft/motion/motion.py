@@ -202,8 +202,12 @@ class Motion:
         return self._replace(self.data.clone())
 
     # ----------------------------------------------------------------- files
-    def save(self, path: str | Path, convention: str = "mc", *, overwrite: bool = False) -> Path:
-        """Write an npz in ``convention`` (``"mc"`` lossless native, ``"amass"`` or ``"beat2"``) atomically."""
+    def save(self, path: str | Path, convention: str = "amass", *, overwrite: bool = False) -> Path:
+        """Write an npz in ``convention`` atomically: ``"amass"`` (default, Z-up, no face), ``"beat2"`` (Y-up,
+        with expressions) or ``"mc"`` (lossless native); see :mod:`motioncraft.motion.smplx_io`.
+
+        The default is :data:`motioncraft.motion.smplx_io.DEFAULT_CONVENTION`, as in the CLI.
+        """
         from motioncraft.motion.smplx_io import save_motion
 
         return save_motion(self, path, convention=convention, overwrite=overwrite)

@@ -1,18 +1,31 @@
 """SMPL-X motion npz files: AMASS and BEAT2 conventions, plus MotionCraft's lossless ``mc`` format.
 
-Conventions (DESIGN.md §2, §7):
+Units everywhere: rotations are axis-angle in radians, ``trans`` is in metres, frame rates in frames per
+second; betas and expressions are the body model's unitless PCA coefficients. Inside MotionCraft a motion
+is in the SMPL-X model frame: **+Y up**, a body at rest faces +Z (:mod:`motioncraft.motion.world`).
 
-- ``amass``: ``poses`` ``(N, 165)`` [root 0:3, body 3:66, jaw 66:69, eyes 69:75, hands 75:165] or the
-  split keys ``root_orient`` (N,3), ``pose_body`` (N,63), ``pose_hand`` (N,90), ``pose_jaw`` (N,3),
-  ``pose_eye`` (N,6); ``trans`` (N,3); ``betas``; ``mocap_frame_rate`` (legacy ``mocap_framerate``);
-  ``gender`` as str or bytes.
-- ``beat2``: ``poses`` (N,165), ``trans``, ``expressions`` (N,100), ``betas`` (300,), ``model``
-  ('smplx2020'), ``mocap_frame_rate``.
-- ``mc``: ``motion`` (F,322) float32, ``fps``, ``present`` (322,) bool, ``meta`` (a JSON string).
+Conventions:
+
+- ``amass`` (**+Z up**, as AMASS and the SMPL-X tools that read it): ``poses`` ``(N, 165)`` [root 0:3,
+  body 3:66, jaw 66:69, eyes 69:75, hands 75:165] or the split keys ``root_orient`` (N,3), ``pose_body``
+  (N,63), ``pose_hand`` (N,90), ``pose_jaw`` (N,3), ``pose_eye`` (N,6); ``trans`` (N,3); ``betas``;
+  ``mocap_frame_rate`` (legacy ``mocap_framerate``); ``gender`` as str or bytes. Reading turns the world
+  from Z-up to our Y-up (``root_orient`` and ``trans`` change, :func:`motioncraft.motion.world.z_up_to_y_up`),
+  writing turns it back, so a person standing upright is written with ``root_orient`` near
+  ``(pi/2, 0, 0)`` and opens upright in AMASS viewers.
+- ``beat2`` (**+Y up**, the SMPL-X model frame, as BEAT2's ``smplxflame_30`` files): ``poses`` (N,165),
+  ``trans``, ``expressions`` (N,100), ``betas`` (300,), ``model`` ('smplx2020'), ``mocap_frame_rate``.
+  Read and written without any change of axes.
+- ``mc`` (**+Y up**, MotionCraft's own frame): ``motion`` (F,322) float32 exactly as in memory, ``fps``,
+  ``present`` (322,) bool, ``meta`` (a JSON string).
+
+:data:`DEFAULT_CONVENTION` (``amass``) is the default of :meth:`Motion.save <motioncraft.motion.Motion.save>`,
+:func:`save_motion`, ``motioncraft generate --npz-convention`` and ``motioncraft export`` to ``.npz``: the
+layout SMPL-X tools read. ``mc`` is the lossless choice; ``beat2`` keeps face expressions.
 
 Decisions: only the first 10 betas are kept (MC-Bench stores 10; fewer are zero-padded, which is
 exact for SMPL-X). Only the first 50 expression coefficients go into the expression slot (BEAT2's
-100 are ordered by variance; see DESIGN.md §2). Eyes are dropped. The face-shape slot is never
+100 are ordered by variance). Eyes are dropped. The face-shape slot is never
 filled from SMPL-X files. A slot is marked present only when the file holds it: hands when the file
 has them, face only with ``expressions``. Saving writes an extra ``motioncraft_present`` (322,) bool
 key so that fill written for an absent slot (e.g. zero expressions in a BEAT2 file made from a
@@ -38,9 +51,14 @@ from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.io.atomic import atomic_path
 from motioncraft.motion import layout
 from motioncraft.motion.motion import Motion
+from motioncraft.motion.world import Y_UP_TO_Z_UP, Z_UP_TO_Y_UP, rotate_world
 
 #: Conventions :func:`load_motion` and :func:`save_motion` understand.
 CONVENTIONS: tuple[str, ...] = ("mc", "amass", "beat2")
+#: The convention written when none is named (API and CLI alike): the layout SMPL-X tools read.
+DEFAULT_CONVENTION = "amass"
+#: Conventions whose files are Z-up (the others are Y-up like MotionCraft).
+Z_UP_CONVENTIONS: frozenset[str] = frozenset({"amass"})
 
 SMPLX_POSE_DIM = 165
 PRESENT_KEY = "motioncraft_present"
@@ -111,11 +129,13 @@ def load_motion(path: str | Path, *, convention: str | None = None) -> Motion:
         raise InputFileError(str(exc), path=path) from None
 
 
-def save_motion(motion: Motion, path: str | Path, *, convention: str = "mc", overwrite: bool = False) -> Path:
+def save_motion(
+    motion: Motion, path: str | Path, *, convention: str = DEFAULT_CONVENTION, overwrite: bool = False
+) -> Path:
     """Write ``motion`` as an npz in ``convention`` through an atomic rename; returns the path.
 
     ``amass`` and ``beat2`` are lossy where the convention has no room (face shape; face for AMASS;
-    per-frame betas are averaged); ``mc`` keeps everything.
+    per-frame betas are averaged); ``mc`` keeps everything. ``amass`` files are written Z-up.
     """
     _check_convention(convention)
     arrays = _WRITERS[convention](motion)
@@ -273,11 +293,16 @@ def _read_smplx(npz: _NpzReader, convention: str) -> _Read:
         betas = _read_betas(npz, num_frames)
         placed.append(("betas", np.broadcast_to(betas, (num_frames, layout.NUM_BETAS))))
 
-    data = np.zeros((num_frames, layout.FRAME_DIM), dtype=np.float32)
+    data = np.zeros((num_frames, layout.FRAME_DIM), dtype=np.float64)
     present = np.zeros(layout.FRAME_DIM, dtype=bool)
     for slot, values in placed:
         data[:, layout.SLICES[slot]] = values
         present[layout.SLICES[slot]] = True
+    if convention in Z_UP_CONVENTIONS:
+        data = rotate_world(torch.from_numpy(data), Z_UP_TO_Y_UP).numpy()
+    if np.abs(data).max() > np.finfo(np.float32).max:
+        raise npz.fail("holds values too large for float32")
+    data = data.astype(np.float32)
     hint = npz.present_hint()
     if hint is not None:
         present &= hint
@@ -369,16 +394,17 @@ def _slot(motion: Motion, name: str) -> np.ndarray:
     return motion.slot(name).detach().cpu().numpy()
 
 
-def _smplx_poses(motion: Motion) -> np.ndarray:
-    poses = np.zeros((motion.num_frames, SMPLX_POSE_DIM), dtype=np.float32)
+def _smplx_poses(data: np.ndarray) -> np.ndarray:
+    """The SMPL-X ``(F, 165)`` poses of ``(F, 322)`` values (eyes zero), in ``data``'s dtype."""
+    poses = np.zeros((data.shape[0], SMPLX_POSE_DIM), dtype=data.dtype)
     for src, slot in _POSES_TO_SLOT:
-        poses[:, src] = _slot(motion, slot)
+        poses[:, src] = data[:, layout.SLICES[slot]]
     return poses
 
 
-def _common_arrays(motion: Motion) -> dict[str, np.ndarray]:
+def _common_arrays(motion: Motion, data: np.ndarray) -> dict[str, np.ndarray]:
     return {
-        "trans": _slot(motion, "trans").astype(np.float64),
+        "trans": data[:, layout.SLICES["trans"]].astype(np.float64),
         "gender": np.str_(str(motion.meta.get("gender", "neutral"))),
         PRESENT_KEY: motion.present.detach().cpu().numpy(),
     }
@@ -389,7 +415,12 @@ def _mean_betas(motion: Motion) -> np.ndarray:
 
 
 def _amass_arrays(motion: Motion) -> dict[str, np.ndarray]:
-    poses = _smplx_poses(motion).astype(np.float64)
+    # Z-up, in float64; the pelvis the root turns about is that of the betas the file stores (their mean),
+    # so that reading the file back turns it about the same point
+    data = motion.data.detach().cpu().to(torch.float64).clone()
+    data[:, layout.SLICES["betas"]] = torch.from_numpy(_mean_betas(motion))
+    data = rotate_world(data, Y_UP_TO_Z_UP).numpy()
+    poses = _smplx_poses(data)
     return {
         "poses": poses,
         "root_orient": poses[:, 0:3],
@@ -401,23 +432,24 @@ def _amass_arrays(motion: Motion) -> dict[str, np.ndarray]:
         "num_betas": np.int64(layout.NUM_BETAS),
         "mocap_frame_rate": np.float64(motion.fps),
         "surface_model_type": np.str_("smplx"),
-        **_common_arrays(motion),
+        **_common_arrays(motion, data),
     }
 
 
 def _beat2_arrays(motion: Motion) -> dict[str, np.ndarray]:
+    data = motion.data.detach().cpu().numpy()
     betas = np.zeros(BEAT2_NUM_BETAS, dtype=np.float32)
     betas[: layout.NUM_BETAS] = _mean_betas(motion)
     expressions = np.zeros((motion.num_frames, BEAT2_NUM_EXPRESSIONS), dtype=np.float64)
     expressions[:, : layout.NUM_EXPRESSION] = _slot(motion, "face_expr")
     fps = np.int32(motion.fps) if float(motion.fps).is_integer() else np.float64(motion.fps)
     return {
-        "poses": _smplx_poses(motion),
+        "poses": _smplx_poses(data),
         "expressions": expressions,
         "betas": betas,
         "model": np.str_("smplx2020"),
         "mocap_frame_rate": fps,
-        **_common_arrays(motion),
+        **_common_arrays(motion, data),
     }
 
 

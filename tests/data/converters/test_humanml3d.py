@@ -13,7 +13,6 @@ import torch
 from motioncraft.data.converters import humanml3d as h
 from motioncraft.data.store import MotionStore, partial_dir_of
 from motioncraft.errors import InputFileError
-from motioncraft.geometry.rotations import axis_angle_to_matrix
 from motioncraft.motion.layout import SLICES
 from motioncraft.motion.resample import resampled_length
 from motioncraft.skeleton.fk import joint_positions
@@ -114,18 +113,18 @@ def test_caption_format_errors_name_file_and_line(tmp_path):
 
 
 # ------------------------------------------------------------------------------------------------ axes
-def test_z_up_to_y_up_turns_the_whole_body_rigidly(amass_npz, tmp_path):
+def test_clips_are_turned_once_by_the_amass_reader(amass_npz, tmp_path):
+    # the converter has no axis code of its own: load_motion turns AMASS's Z-up into Y-up, once
     from motioncraft.motion.smplx_io import load_motion
 
-    motion = load_motion(amass_npz(tmp_path / "a.npz", fps=30, frames=8, seed=3))
-    turned = h.z_up_to_y_up(motion)
-    before = joint_positions(motion.data.double())
-    after = joint_positions(turned.data.double())
-    w = axis_angle_to_matrix(h.Z_UP_TO_Y_UP)
-    torch.testing.assert_close(after, before @ w.T, atol=1e-5, rtol=0)
-    assert (after[:, 15, 1] > after[:, 0, 1] + 0.2).all()  # head above pelvis in +Y
-    torch.testing.assert_close(turned.root_orient, torch.zeros(8, 3), atol=1e-6, rtol=0)
-    torch.testing.assert_close(turned.pose_body, motion.pose_body)
+    npz = amass_npz(tmp_path / "a.npz", fps=30, frames=8, seed=3)
+    row = h.IndexRow("./pose_data/KIT/3/a_poses.npy", 0, 5, "000000", 2)
+    motion, _ = h.convert_clip(npz, row)
+    expected = load_motion(npz).crop(*h.source_frame_range(0, 5, 30, 8, "KIT"))
+    assert torch.equal(motion.data, expected.data)
+    joints = joint_positions(motion.data.double())
+    assert (joints[:, 15, 1] > joints[:, 0, 1] + 0.2).all()  # head above pelvis in +Y
+    assert motion.root_orient.abs().max() < 1e-5  # the fixture's (pi/2, 0, 0) turned to 0 (twice: to -pi/2)
 
 
 # ------------------------------------------------------------------------------------------------ build

@@ -8,7 +8,7 @@ motion frame, which a 30 fps model would have to pool again; we use 15,360 Hz. F
 ``t / 30`` s, and a clip of ``d`` seconds has ``T = round(30 d)`` frames.
 
 Differences from EDGE's script, all so that a long file can be processed in chunks with the same result
-as in one piece, and identically on librosa 0.11 and 1.0:
+as in one piece (up to float32 rounding), and identically on librosa 0.11 and 1.0:
 
 - the log-mel spectrogram (2048-point FFT, 128 bands) uses a fixed reference (0 dB = full scale,
   floor -100 dB) instead of the per-file maximum with an 80 dB range; MFCCs are its DCT as in

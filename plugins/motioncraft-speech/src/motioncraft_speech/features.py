@@ -21,8 +21,8 @@ speech; energy and onsets carry the rhythm that beat gestures follow.
 Audio is resampled to 15,360 Hz so that a hop of 512 samples is exactly one 30 fps motion frame;
 frame ``t`` is centred at ``t / 30`` s and a clip of ``d`` seconds has ``T = round(30 d)`` frames.
 Extraction streams the file in 60 s chunks with overlap (``motioncraft.audio.iter_frame_chunks``),
-so memory does not grow with the length; the result is identical to processing the whole signal at
-once and deterministic. A 3-minute file takes about 0.6 s on one CPU core.
+so memory does not grow with the length; the result equals processing the whole signal at once up
+to float32 rounding (BLAS kernels sum in a matrix-size-dependent order) and is deterministic. A 3-minute file takes about 0.6 s on one CPU core.
 """
 
 from __future__ import annotations

@@ -25,9 +25,10 @@ therefore source frames ``[(start + trim) * d, (end + trim) * d)``; it is resamp
 stored; 40-196 frame windows are cut at load time. E.g. a 120 fps file with ``start=20, end=60`` gives
 source frames 120..359 and ``floor(239 * 30 / 120) + 1 = 60`` frames at 30 fps.
 
-**Axes.** AMASS is Z-up; MC-Bench (like BEAT2 and the SMPL-X model frame) is Y-up, so every clip is turned
-by -90 degrees about X exactly: ``root_orient`` is pre-multiplied and ``trans`` moved so that the pelvis
-(which the root rotates about) lands where the rotation takes it. The floor stays at height 0.
+**Axes.** AMASS is Z-up; MC-Bench (like BEAT2 and the SMPL-X model frame) is Y-up. Reading a file in the
+``amass`` convention (:func:`motioncraft.motion.smplx_io.load_motion`) already turns it by -90 degrees about X
+(:func:`motioncraft.motion.world.z_up_to_y_up`): ``root_orient`` is pre-multiplied and ``trans`` moved so that
+the pelvis (which the root rotates about) lands where the rotation takes it. The floor stays at height 0.
 
 **What is present.** Root, body, fingers, translation and betas (AMASS fits per-subject shapes). Jaw and
 face are absent (AMASS captures no face; its jaw is unobserved) and masked out.
@@ -50,8 +51,6 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from types import MappingProxyType
 
-import torch
-
 from motioncraft.data.converters.common import (
     Report,
     Required,
@@ -64,11 +63,9 @@ from motioncraft.data.converters.common import (
 from motioncraft.data.progress import progress_iter
 from motioncraft.data.store import DatasetWriter
 from motioncraft.errors import InputFileError
-from motioncraft.geometry.rotations import compose_axis_angle
 from motioncraft.motion.layout import FPS, SLICES
 from motioncraft.motion.motion import Motion
 from motioncraft.motion.smplx_io import load_motion
-from motioncraft.skeleton.rest_pose import rest_joints
 
 NAME = "humanml3d"
 LICENCES: tuple[str, ...] = (
@@ -101,8 +98,6 @@ NON_AMASS: frozenset[str] = frozenset({"humanact12"})
 NPZ_SUFFIXES: tuple[str, ...] = ("_stageii.npz", "_poses.npz")
 #: Present in AMASS SMPL-X files but not observed: masked.
 ABSENT_SLOTS: tuple[str, ...] = ("pose_jaw", "face_expr", "face_shape")
-#: Z-up -> Y-up: -90 degrees about X, (x, y, z) -> (x, z, -y).
-Z_UP_TO_Y_UP = torch.tensor([-math.pi / 2, 0.0, 0.0], dtype=torch.float64)
 LAYOUT_HINT = "index.csv, texts/<id>.txt, train.txt, val.txt, test.txt, amass/<dataset>/.../<name>_stageii.npz"
 
 
@@ -253,19 +248,6 @@ def source_frame_range(row_start: int, row_end: int, fps: float, num_frames: int
     return min(num_frames, (start + trim) * step), min(num_frames, (stop + trim) * step)
 
 
-def z_up_to_y_up(motion: Motion) -> Motion:
-    """The same motion in a Y-up world (see the module docstring); betas, poses and face are unchanged."""
-    data = motion.data.to(torch.float64).clone()
-    root = data[:, SLICES["root_orient"]]
-    pelvis = rest_joints(data[:, SLICES["betas"]])[:, 0, :]  # rest pelvis J0 of each frame's shape
-    turn = Z_UP_TO_Y_UP.to(data.device)
-    world = pelvis + data[:, SLICES["trans"]]
-    turned = torch.stack((world[:, 0], world[:, 2], -world[:, 1]), dim=-1)
-    data[:, SLICES["root_orient"]] = compose_axis_angle(turn.expand_as(root), root)
-    data[:, SLICES["trans"]] = turned - pelvis
-    return Motion(data.to(torch.float32), motion.fps, motion.present.clone(), dict(motion.meta))
-
-
 # ------------------------------------------------------------------------------------------------ building
 @dataclass
 class _Clip:
@@ -324,7 +306,7 @@ def _plan(src: Path, amass: Path, report: Report) -> list[_Clip]:
 
 def convert_clip(npz: Path, row: IndexRow) -> tuple[Motion, dict[str, object]] | None:
     """Clip ``row`` of AMASS SMPL-X file ``npz`` at 30 fps, Y-up, and its provenance; None if the range is empty."""
-    motion = load_motion(npz, convention="amass")
+    motion = load_motion(npz, convention="amass")  # turned from AMASS's Z-up to Y-up
     a, b = source_frame_range(row.start, row.end, motion.fps, motion.num_frames, row.dataset)
     if b - a < 1:
         return None
@@ -340,7 +322,7 @@ def convert_clip(npz: Path, row: IndexRow) -> tuple[Motion, dict[str, object]] |
         "index_frames": [row.start, row.end],
         "gender": str(motion.meta.get("gender", "")),
     }
-    return z_up_to_y_up(cropped).resample(FPS), meta
+    return cropped.resample(FPS), meta
 
 
 def build(
@@ -438,5 +420,4 @@ __all__: tuple[str, ...] = (
     "read_splits",
     "source_frame_range",
     "span_id",
-    "z_up_to_y_up",
 )
