@@ -1,6 +1,6 @@
 """Export motions to the files other tools read: SMPL-X npz (AMASS, BEAT2, lossless ``mc``), BVH and glTF.
 
-    export_motion(motion, "walk.bvh")                 # format from the suffix: .bvh -> bvh, .npz -> mc, .glb -> glb
+    export_motion(motion, "walk.bvh")                 # format from the suffix: .bvh -> bvh, .npz -> amass, .glb -> glb
     export_motion(motion, "walk.npz", "amass", overwrite=True)
     export_motion(motion, "walk.glb", mannequin=True) # animated skeleton + the skinned wooden mannequin
 
@@ -24,6 +24,7 @@ from motioncraft.export.bvh import BVH_UNITS, ROTATION_ORDERS, BvhMotion, BvhSke
 from motioncraft.export.gltf import GltfMotion, export_gltf, read_gltf
 from motioncraft.io.atomic import ensure_writable
 from motioncraft.motion.motion import Motion
+from motioncraft.motion.smplx_io import DEFAULT_CONVENTION
 
 __all__ = [
     "BVH_UNITS",
@@ -63,8 +64,8 @@ def _save_npz(convention: str, motion: Motion, path: Path, *, overwrite: bool = 
 EXPORT_FORMATS: Mapping[str, ExportFormat] = MappingProxyType(
     {
         "mc": ExportFormat(".npz", partial(_save_npz, "mc"), "MotionCraft npz, lossless (all 322 values, mask, fps)"),
-        "amass": ExportFormat(".npz", partial(_save_npz, "amass"), "AMASS SMPL-X npz (poses 165, trans, betas)"),
-        "beat2": ExportFormat(".npz", partial(_save_npz, "beat2"), "BEAT2 npz (poses 165, trans, expressions 100)"),
+        "amass": ExportFormat(".npz", partial(_save_npz, "amass"), "AMASS SMPL-X npz, Z up (poses 165, trans, betas)"),
+        "beat2": ExportFormat(".npz", partial(_save_npz, "beat2"), "BEAT2 npz, Y up (poses 165, trans, expressions 100)"),
         "bvh": ExportFormat(
             ".bvh", write_bvh, "BVH, 55 SMPL-X joints incl. fingers, metres, Y up", ("unit", "rotation_order", "ground")
         ),
@@ -78,11 +79,13 @@ EXPORT_FORMATS: Mapping[str, ExportFormat] = MappingProxyType(
         ),
     }
 )
-_SUFFIX_DEFAULTS: Mapping[str, str] = MappingProxyType({".bvh": "bvh", ".npz": "mc", ".glb": "glb", ".gltf": "gltf"})
+_SUFFIX_DEFAULTS: Mapping[str, str] = MappingProxyType(
+    {".bvh": "bvh", ".npz": DEFAULT_CONVENTION, ".glb": "glb", ".gltf": "gltf"}
+)
 
 
 def export_format_for(path: str | Path, fmt: str | None = None) -> str:
-    """Validate ``fmt``, or infer it from ``path``'s suffix (``.bvh`` -> bvh, ``.npz`` -> mc, ``.glb`` -> glb,
+    """Validate ``fmt``, or infer it from ``path``'s suffix (``.bvh`` -> bvh, ``.npz`` -> amass, ``.glb`` -> glb,
     ``.gltf`` -> gltf) when None."""
     if fmt is None:
         suffix = Path(path).suffix.lower()
