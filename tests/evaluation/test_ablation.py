@@ -36,28 +36,44 @@ PAPER_ROWS = {
 }
 
 
-def test_the_shipped_rows_are_the_papers():
+#: the model-space rows (canonical windows, root encoding, velocity loss weight, loss weights), all Tiny with both graphs
+SPACE_ROWS = {
+    "space-paper": (False, "absolute", 0.0, {}),
+    "space-canonical": (True, "absolute", 0.0, {}),
+    "space-no-vel-loss": (True, "velocity", 0.0, {}),
+    "space-vel-loss-only": (False, "absolute", 1.0, {}),
+    "space-trans-weight": (True, "velocity", 1.0, {"trans": 10.0}),
+}
+DEFAULT_SPACE = (True, "velocity", 1.0, {})
+
+
+def test_the_shipped_rows_are_the_papers_and_the_model_space_rows():
     rows = available_rows()
-    assert {name: (r.static_graph, r.dynamic_graph, r.size) for name, r in rows.items()} == PAPER_ROWS
+    design = {name: (r.static_graph, r.dynamic_graph, r.size) for name, r in rows.items()}
+    assert design == PAPER_ROWS | {name: (True, True, "tiny") for name in SPACE_ROWS}
+    spaces = {name: tuple(r.model_space.values()) for name, r in rows.items()}
+    assert spaces == {name: DEFAULT_SPACE for name in PAPER_ROWS} | SPACE_ROWS
     assert (rows["large"].num_layers, rows["large"].part_dim) == (16, 128)
     assert set(DEFAULT_ROWS) == {"full", "static-off", "dynamic-off", "both-off"}
     assert all(r.description.startswith(f"Ablation row {r.name}:") for r in rows.values())
 
 
-@pytest.mark.parametrize("name", sorted(PAPER_ROWS))
+@pytest.mark.parametrize("name", sorted(PAPER_ROWS | SPACE_ROWS))
 def test_every_ablation_recipe_parses_and_instantiates(name, tmp_path):
     from motioncraft.training.lightning_cli import validate_recipe
 
     cli = validate_recipe(f"ablation/{name}", [f"trainer.default_root_dir={tmp_path}"])
     config = cli.model.model.backbone.config
-    static, dynamic, _ = PAPER_ROWS[name]
+    static, dynamic, _ = PAPER_ROWS.get(name, (True, True, "tiny"))
     assert (config.static_graph, config.dynamic_graph) == (static, dynamic)
     assert cli.trainer.max_steps == available_rows()[name].max_steps
+    canonical, root, _, _ = SPACE_ROWS.get(name, DEFAULT_SPACE)
+    assert cli.model.model.representation.to_dict() == {"canonical": canonical, "root": root}
 
 
 def test_rows_resolve_from_names_files_and_all(tmp_path):
     assert [r.name for r in resolve_rows("full, both-off")] == ["full", "both-off"]
-    assert len(resolve_rows("all")) == len(PAPER_ROWS)
+    assert len(resolve_rows("all")) == len(PAPER_ROWS) + len(SPACE_ROWS)
     assert [r.name for r in resolve_rows(None)] == list(DEFAULT_ROWS)
     mine = tmp_path / "mine.yaml"
     mine.write_text(find_recipe("ablation/full").read_text())

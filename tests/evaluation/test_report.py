@@ -264,3 +264,21 @@ def test_json_refuses_nan():
     results["rows"][0]["metrics"]["fid"]["mean"] = float("nan")
     with pytest.raises(ValueError):
         render_json(results)
+
+
+def test_model_space_rows_get_their_own_table_and_stay_out_of_the_design_and_scaling_halves():
+    ablation = ablation_results()
+    default = {"canonical_windows": True, "root_encoding": "velocity", "velocity_loss_weight": 1.0, "loss_weights": {}}
+    for r in ablation["rows"]:
+        r["model_space"] = dict(default)
+    paper = dict(ablation["rows"][0], name="space-paper", metrics={"top1": summary(0.5, 0.01, 2), "fid": summary(9.0, 0.1, 2)})
+    paper["model_space"] = {"canonical_windows": False, "root_encoding": "absolute", "velocity_loss_weight": 0.0,
+                            "loss_weights": {"trans": 10.0}}
+    ablation["rows"].append(paper)
+    text = render_ablation_markdown(ablation)
+    design, space = text.split("## (c) Model space and loss")
+    assert "space-paper" not in design.split("Ground truth")[0]
+    assert "| ✓ | velocity | 1 | — | full | **0.600 ± 0.010** | **6.700 ± 0.100** |" in space
+    assert "| ✗ | absolute | 0 | trans 10 | space-paper | 0.500 ± 0.010 | 9.000 ± 0.100 |" in space
+    # without model-space rows there is no such table (and older ablation.json files have no model_space)
+    assert "(c)" not in render_ablation_markdown(ablation_results())

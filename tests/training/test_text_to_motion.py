@@ -6,7 +6,12 @@ import torch
 from motioncraft.errors import ConfigError
 from motioncraft.training import cosine_with_warmup
 
+from motioncraft.motion.representation import MotionRepresentation
+
 from .conftest import clip_batch, tiny_module
+
+#: the paper's (and 7fcffa7's) model space: absolute root, windows where they stand, x0 MSE only
+PAPER = {"canonical_windows": False, "root_encoding": "absolute", "velocity_loss_weight": 0.0}
 
 
 def test_tiny_model_overfits_a_handful_of_clips():
@@ -116,15 +121,15 @@ def test_canonical_velocity_training_models_steps_not_positions():
     assert torch.isfinite(loss["loss"]) and loss["mse"] > 0
 
 
-def test_identity_representation_leaves_the_batch_untouched():
-    module = tiny_module()
+def test_paper_representation_leaves_the_batch_untouched():
+    module = tiny_module(**PAPER)
     batch = _walking_batch()
     assert module.model_values(batch) is batch["motion"]
 
 
 def test_velocity_loss_and_loss_weights_enter_the_loss():
     batch = clip_batch(num=2)
-    plain = tiny_module()
+    plain = tiny_module(velocity_loss_weight=0.0)
     torch.manual_seed(0)
     weighted = tiny_module(velocity_loss_weight=2.0, loss_weights={"trans": 10.0})
     weighted.load_state_dict(plain.state_dict())
@@ -150,7 +155,14 @@ def test_exported_config_records_the_representation_and_reloads_it():
     # bundles written before the representation existed have no such key: identity
     old = {k: v for k, v in config.items() if k != "representation"}
     assert TextToMotionModel.from_config(old).representation.is_identity
-    assert "representation" not in tiny_module().model.config()
+    assert "representation" not in tiny_module(**PAPER).model.config()
+
+
+def test_defaults_are_the_measured_best_representation_and_loss():
+    # benchmarks/RESULTS.md, "Motion that looks right": canonical windows + root velocity + velocity loss
+    module = tiny_module()
+    assert module.model.representation == MotionRepresentation(canonical=True, root="velocity")
+    assert module.hparams.velocity_loss_weight == 1.0
 
 
 def test_a_sequence_without_caption_trains_as_an_unconditional_row(monkeypatch):

@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import json
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -62,6 +62,8 @@ class AblationRow:
     static_graph: bool
     dynamic_graph: bool
     max_steps: int
+    #: what the denoiser models and its loss (``TextToMotion``'s arguments; the defaults when the recipe is silent)
+    model_space: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_recipe(cls, name: str, path: str | Path) -> AblationRow:
@@ -90,7 +92,24 @@ class AblationRow:
             static_graph=config.static_graph,
             dynamic_graph=config.dynamic_graph,
             max_steps=steps,
+            model_space=model_space_of(args),
         )
+
+
+#: ``TextToMotion`` arguments that choose the model space and the loss (the representation ablation's switches)
+MODEL_SPACE_ARGS = ("canonical_windows", "root_encoding", "velocity_loss_weight", "loss_weights")
+
+
+def model_space_of(init_args: Mapping[str, Any]) -> dict[str, Any]:
+    """The model-space switches of a ``TextToMotion`` recipe's ``init_args``, defaults filled in."""
+    import inspect
+
+    from motioncraft.training.text_to_motion import TextToMotion
+
+    params = inspect.signature(TextToMotion.__init__).parameters
+    out = {k: init_args.get(k, params[k].default) for k in MODEL_SPACE_ARGS}
+    out["loss_weights"] = dict(out["loss_weights"] or {})
+    return out
 
 
 def _description(path: Path) -> str:
@@ -308,6 +327,7 @@ def _record(
         "part_dim": config.part_dim,
         "static_graph": config.static_graph,
         "dynamic_graph": config.dynamic_graph,
+        "model_space": dict(row.model_space),
         #: every parameter, the frozen text tower included (as the paper counts)
         "parameters": int(sum(p.numel() for p in pipeline.model.parameters())),
         "global_step": _model_steps(model_dir),

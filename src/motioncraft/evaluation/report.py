@@ -286,11 +286,30 @@ def _size_label(row: Mapping[str, Any]) -> str:
     return f"MotionCraft-{row['size'].title()}-({row['num_layers']}, {row['part_dim']}, {amount})"
 
 
+def _default_model_space(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any] | None:
+    """The model space of the ``full`` row (the reference of every table), else of the first row."""
+    full = next((r for r in rows if r["name"] == "full"), rows[0] if rows else {})
+    return full.get("model_space")
+
+
+def _space_cells(space: Mapping[str, Any] | None) -> list[str]:
+    if not space:
+        return ["", "", "", ""]
+    weights = ", ".join(f"{k} {v:g}" for k, v in (space.get("loss_weights") or {}).items()) or "—"
+    return [_CHECK[bool(space["canonical_windows"])], str(space["root_encoding"]),
+            f"{float(space['velocity_loss_weight']):g}", weights]
+
+
 def render_ablation_markdown(ablation: Mapping[str, Any]) -> str:
-    """The ablation table like the paper's: (a) static/dynamic graph switches, (b) model sizes (both graphs on)."""
+    """The ablation table like the paper's: (a) static/dynamic graph switches, (b) model sizes (both graphs on),
+    and (c) the model space and loss (canonical windows, root encoding, loss terms) of the reference size;
+    (a) and (b) hold only the rows with the ``full`` row's model space."""
     metrics = ablation["metrics"]
     rows = ablation["rows"]
     reference = ablation.get("reference_size", "tiny")
+    default_space = _default_model_space(rows)
+    space_rows = [r for r in rows if r["size"] == reference and r["dynamic_graph"] and r["static_graph"]]
+    rows = [r for r in rows if r.get("model_space", default_space) == default_space]
     design = sorted((r for r in rows if r["size"] == reference), key=lambda r: (r["dynamic_graph"], r["static_graph"]))
     scaling = sorted((r for r in rows if r["dynamic_graph"] and r["static_graph"]), key=lambda r: r["parameters"])
     headers = [_header(k) for k in metrics]
@@ -313,11 +332,17 @@ def render_ablation_markdown(ablation: Mapping[str, Any]) -> str:
         body = [[_size_label(r), r["name"], *cells] for r, cells in zip(scaling, _cells(scaling, metrics), strict=True)]
         table = _table(["Model (layers, D_b, params)", "Row", *headers], body, [":--", ":--", *align])
         parts += ["", "## (b) Scaling", "", table]
+    if any(r.get("model_space", default_space) != default_space for r in space_rows):
+        body = [[*_space_cells(r.get("model_space", default_space)), r["name"], *cells]
+                for r, cells in zip(space_rows, _cells(space_rows, metrics), strict=True)]
+        heads = ["Canonical windows", "Root", "L_vel weight", "Loss weights", "Row"]
+        table = _table([*heads, *headers], body, [":-:", ":-:", "--:", ":--", ":--", *align])
+        parts += ["", "## (c) Model space and loss", "", table]
     gt = ablation.get("ground_truth")
     if gt:
         values = ", ".join(f"{_header(k)[:-2]} {format_summary(gt.get(k))}" for k in metrics)
         parts += ["", f"Ground truth: {values}."]
-    steps = ", ".join(f"{r['name']} {r['global_step']}" for r in rows)
+    steps = ", ".join(f"{r['name']} {r['global_step']}" for r in ablation["rows"])
     versions = ", ".join(f"{k} {v}" for k, v in ablation.get("versions", {}).items())
     parts += [
         "",

@@ -80,9 +80,9 @@ class TextToMotion(SeededSteps, DiffusionTraining):
         weight_decay: float = 0.0,
         warmup_steps: int = 0,
         aux_loss_weight: float = 0.01,
-        canonical_windows: bool = False,
-        root_encoding: RootEncoding = "absolute",
-        velocity_loss_weight: float = 0.0,
+        canonical_windows: bool = True,
+        root_encoding: RootEncoding = "velocity",
+        velocity_loss_weight: float = 1.0,
         loss_weights: dict[str, float] | None = None,
         text_backend_options: dict[str, Any] | None = None,
     ):
