@@ -311,3 +311,20 @@ def test_the_latent_bridge_is_a_recipe_choice(bundle):
     assert mod.branch.bridge == "latent" and mod.hparams.bridge == "latent"
     with pytest.raises(ConfigError, match="bridge must be one of part, latent"):
         module(bundle, bridge="dense")
+
+
+def test_velocity_loss_enters_the_branch_loss_by_default(bundle, dataset):
+    data = MotionDataModule(str(dataset), task="s2g", window=32, stride=32, batch_size=2)
+    data.setup("fit")
+    batch = next(iter(data.train_dataloader()))
+    plain = module(bundle, velocity_loss_weight=0.0)
+    default = module(bundle)
+    default.load_state_dict(plain.state_dict())
+    assert default.hparams.velocity_loss_weight == 1.0
+    a = plain.diffusion_loss(batch, torch.Generator().manual_seed(0))
+    b = default.diffusion_loss(batch, torch.Generator().manual_seed(0))
+    assert "vel" not in a and b["vel"] > 0
+    torch.testing.assert_close(b["mse"], a["mse"])  # same noise, same prediction
+    assert float(b["loss"]) == pytest.approx(float(b["mse"] + b["vel"] + 0.01 * b["aux"]), rel=1e-5)
+    with pytest.raises(ConfigError, match="velocity_loss_weight"):
+        module(bundle, velocity_loss_weight=-1.0)

@@ -51,6 +51,7 @@ from torch import Tensor, nn
 from motioncraft.checkpoints import load_model, read_bundle_config, save_model, state_fingerprint
 from motioncraft.checkpoints.branch import save_branch
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
+from motioncraft.diffusion.losses import velocity_loss
 from motioncraft.errors import ConfigError
 from motioncraft.models.control_branch import BRIDGES, ControlBranch
 from motioncraft.models.controlled import ControlledModel
@@ -109,6 +110,8 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         diffusion_steps, beta_start, beta_end: the noise schedule; default (None): the one the bundle records
             (stage 1's), else 1000 linear steps 1e-4 -> 0.02. A value contradicting the bundle is an error.
         aux_loss_weight: weight of the MoE load-balancing loss of MoE layers that train.
+        velocity_loss_weight: weight of the MSE of frame-to-frame differences (MDM's ``L_vel``), as stage 1's
+            default: without it a branch adds per-frame motion the x0 MSE barely prices.
     """
 
     def __init__(
@@ -132,8 +135,11 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         beta_start: float | None = None,
         beta_end: float | None = None,
         aux_loss_weight: float = 0.01,
+        velocity_loss_weight: float = 1.0,
     ):
         super().__init__()
+        if velocity_loss_weight < 0:
+            raise ConfigError(f"velocity_loss_weight must be >= 0, got {velocity_loss_weight}")
         if unfreeze in RENAMED_UNFREEZE:
             raise ConfigError(
                 f"unfreeze {unfreeze!r} is now called {RENAMED_UNFREEZE[unfreeze]!r} (every part encoder/decoder, the "
@@ -314,7 +320,12 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         aux = self.branch.aux_loss
         if self.hparams.unfreeze != "none":
             aux = aux + self.model.base.backbone.aux_loss.to(aux.device)
-        return {"loss": mse + self.hparams.aux_loss_weight * aux, "mse": mse, "aux": aux}
+        out = {"mse": mse, "aux": aux}
+        loss = mse + self.hparams.aux_loss_weight * aux
+        if self.hparams.velocity_loss_weight > 0:
+            out["vel"] = velocity_loss(pred, x0, batch["present"], batch["frame_mask"])
+            loss = loss + self.hparams.velocity_loss_weight * out["vel"]
+        return {"loss": loss, **out}
 
     # -- checkpoints -----------------------------------------------------------------------
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
