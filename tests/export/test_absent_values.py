@@ -28,7 +28,7 @@ def noisy_absent(make_motion) -> Motion:
 
 
 def test_every_format_is_covered():
-    assert set(EXPORT_FORMATS) == {"mc", "amass", "beat2", "bvh"}
+    assert set(EXPORT_FORMATS) == {"mc", "amass", "beat2", "bvh", "glb", "gltf"}
 
 
 @pytest.mark.parametrize("fmt", ["mc", "amass", "beat2"])
@@ -60,6 +60,20 @@ def test_bvh_has_neutral_jaw_and_fingers(tmp_path, noisy_absent):
     identity = np.broadcast_to(np.eye(3), (bvh.num_frames, len(neutral), 3, 3))
     assert np.array_equal(bvh.rotations[:, neutral], identity)
     assert not np.allclose(bvh.rotations[:, names.index("left_elbow")], np.eye(3))
+
+
+@pytest.mark.parametrize("fmt", ["glb", "gltf"])
+def test_gltf_has_neutral_jaw_and_fingers(tmp_path, noisy_absent, fmt):
+    pytest.importorskip("pygltflib")
+    from motioncraft.export import read_gltf
+
+    gltf = read_gltf(export_motion(noisy_absent, tmp_path / f"m.{fmt}"))
+    names = gltf.names
+    neutral = [names.index(n) for n in names if n == "jaw" or "index" in n or "thumb" in n or "pinky" in n]
+    identity = np.broadcast_to([0.0, 0.0, 0.0, 1.0], (gltf.num_frames, len(neutral), 4))
+    # quaternions written as float32: the identity is exact, a noisy joint is ~0.1 away
+    np.testing.assert_array_equal(np.abs(gltf.rotations[:, neutral]), identity)
+    assert not np.allclose(gltf.rotations[:, names.index("left_elbow")], [0.0, 0.0, 0.0, 1.0])
 
 
 def test_the_motion_in_memory_is_left_as_it_is(tmp_path, noisy_absent):

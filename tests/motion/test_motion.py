@@ -154,7 +154,7 @@ def test_to_and_clone() -> None:
 def test_native_save_load_is_lossless(tmp_path: Path) -> None:
     present = layout.dim_mask({"face_shape": False})
     m = _motion(8, 24.0, present=present, meta={"gender": "female", "seed": 3, "guidance": 2.5, "text": "a wave ü"})
-    path = m.save(tmp_path / "clip.npz")
+    path = m.save(tmp_path / "clip.npz", "mc")
     back = Motion.load(path)
     assert torch.equal(back.data[:, present], m.data[:, present]) and back.data.dtype == torch.float32
     assert not back.data[:, ~present].any()  # absent values are fill: written as the neutral 0

@@ -163,7 +163,7 @@ class _Blob:
 
 def _build(motion: Motion, *, mannequin: bool, pygltflib: Any) -> Any:
     gl = pygltflib
-    data = motion.data.detach().to("cpu", torch.float64)
+    data = motion.neutralized().data.detach().to("cpu", torch.float64)  # absent joints (jaw, fingers) at rest
     betas = data[:, SLICES["betas"]].mean(0)
     rest = rest_joints(betas, dtype=torch.float64).numpy()
     parents = np.asarray(PARENTS)

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import torch
 
-from motioncraft.geometry.rotations import compose_axis_angle, matrix_to_axis_angle
 from motioncraft.motion.layout import SLICES
 from motioncraft.motion.motion import Motion
 
@@ -30,17 +29,22 @@ Y_UP_TO_Z_UP = ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0))
 def rotate_world(data: torch.Tensor, rotation: torch.Tensor | tuple) -> torch.Tensor:
     """``(..., F, 322)`` motion values in a world turned by the ``(3, 3)`` rotation matrix (module docstring).
 
-    Computed in float64 and returned in ``data``'s dtype; ``data`` is not modified.
+    Computed in float64 and returned in ``data``'s dtype and device; ``data`` is not modified. The root
+    rotations are composed by scipy's ``Rotation`` (quaternions, shortest arc): scipy is a core dependency
+    and, unlike roma, does not import ``torch._dynamo``, so writing an AMASS file stays cheap.
     """
+    from scipy.spatial.transform import Rotation
+
     from motioncraft.skeleton.rest_pose import rest_joints  # here: motioncraft.skeleton imports this package
 
-    out = data.to(torch.float64).clone()
-    turn = torch.as_tensor(rotation, dtype=torch.float64, device=data.device)
+    out = data.detach().to(torch.float64).clone()
+    turn = torch.as_tensor(rotation, dtype=torch.float64, device=out.device)
     pelvis = rest_joints(out[..., SLICES["betas"]])[..., 0, :]
     world_pelvis = pelvis + out[..., SLICES["trans"]]
     out[..., SLICES["trans"]] = world_pelvis @ turn.T - pelvis
     root = out[..., SLICES["root_orient"]]
-    out[..., SLICES["root_orient"]] = compose_axis_angle(matrix_to_axis_angle(turn).expand_as(root), root)
+    turned = Rotation.from_matrix(turn.cpu().numpy()) * Rotation.from_rotvec(root.reshape(-1, 3).cpu().numpy())
+    out[..., SLICES["root_orient"]] = torch.from_numpy(turned.as_rotvec()).to(out.device).reshape(root.shape)
     return out.to(data.dtype)
 
 

@@ -76,7 +76,8 @@ def assert_close_ulps(
         scale = np.abs(e64[finite]).max(initial=0.0)
     scale = np.broadcast_to(np.abs(_numpy(scale)).astype(np.float64), e.shape)
     tol = ulp_tolerance(scale, ulps=ulps, dtype=dtype)
-    err = np.where(finite, np.abs(a64 - e64), 0.0)
+    err = np.zeros(e.shape)
+    err[finite] = np.abs(a64[finite] - e64[finite])
     bad = err > tol
     if bad.any():
         worst = np.unravel_index(np.argmax(np.where(bad, err - tol, -np.inf)), e.shape)
