@@ -23,11 +23,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = ConfigErrorParser(
         prog=NAME,
-        description=__doc__.split("\n\n", 1)[1].strip().replace("``", ""),
+        description=__doc__.split("\n\n", 1)[1].strip(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
         allow_abbrev=False,
     )
-    parser.add_argument("--list", action="store_true", help="list the shipped rows and exit")
+    parser.add_argument("--list", action="store_true", help="list the shipped rows and exit (also: 'ablate list' or 'ablate ls')")
     parser.add_argument("--data", type=Path, metavar="DIR", help="built dataset to train and score on")
     parser.add_argument("--evaluator", type=Path, metavar="DIR", help="text-motion evaluator trained on --data")
     parser.add_argument("--out", type=Path, metavar="DIR", help="folder for the rows' runs and the ablation table")
@@ -55,7 +55,7 @@ def main(argv: list[str]) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.list:
+    if args.list or args.overrides in (["list"], ["ls"]):  # one grammar with 'recipes list', 'plugins ls', ...
         for name, row in available_rows().items():
             graphs = f"static {'on' if row.static_graph else 'off'}, dynamic {'on' if row.dynamic_graph else 'off'}"
             print(f"{name:<12} {row.size} ({row.num_layers}, {row.part_dim}), {graphs}, {row.max_steps} steps")

@@ -20,19 +20,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from motioncraft.cli.parsing import ConfigErrorParser as _Parser
 from motioncraft.errors import ConfigError, InputFileError
 
 PROG = "motioncraft data"
 #: Builder parameters the command fills itself (not exposed as builder options).
 _COMMON = frozenset({"out_dir", "overwrite", "progress", "seed", "src", "sources"})
 _SCALARS: dict[type, Callable[[str], Any]] = {int: int, float: float, str: str, Path: Path}
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports usage errors as a one-line :class:`ConfigError` (exit 2) instead of printing usage."""
-
-    def error(self, message: str) -> typing.NoReturn:
-        raise ConfigError(f"{self.prog}: {message} (see --help)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -72,7 +66,7 @@ def _make_parser(argv: list[str]) -> _Parser:
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
     info.set_defaults(run=_run_info)
 
-    lst = sub.add_parser("list", help="list dataset builders", description="List dataset builders.")
+    lst = sub.add_parser("list", aliases=["ls"], help="list dataset builders", description="List dataset builders.")
     lst.set_defaults(run=_run_list)
     return parser
 

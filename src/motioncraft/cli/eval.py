@@ -19,16 +19,9 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from motioncraft.cli.errors import PROG, run_guarded
-from motioncraft.errors import ConfigError
+from motioncraft.cli.parsing import ConfigErrorParser
 
 NAME = f"{PROG} eval"
-
-
-class ConfigErrorParser(argparse.ArgumentParser):
-    """argparse whose usage errors are one-line :class:`ConfigError`\\ s (exit code 2)."""
-
-    def error(self, message: str) -> typing.NoReturn:
-        raise ConfigError(f"{self.prog}: {message} (see --help)")
 
 
 def add_protocol_arguments(

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from motioncraft.cli.errors import PROG
+from motioncraft.cli.parsing import CommandParser
 from motioncraft.errors import ConfigError, OutputExistsError
 
 #: output formats and the file each writes
@@ -27,7 +28,7 @@ FORMATS = {"npz": "SMPL-X npz (--npz-convention)", "bvh": "BVH with fingers",
 def build_parser() -> argparse.ArgumentParser:
     from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
 
-    p = argparse.ArgumentParser(
+    p = CommandParser(
         prog=f"{PROG} generate",
         description="Generate whole-body SMPL-X motion from text, speech and/or music with a trained model.",
         epilog='example: motioncraft generate --model runs/t2m-tiny-synth/model --branch runs/s2g-synth/branch '

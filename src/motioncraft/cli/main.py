@@ -17,6 +17,7 @@ from types import MappingProxyType
 
 from motioncraft import __version__
 from motioncraft.cli.errors import PROG, run_guarded
+from motioncraft.cli.parsing import CommandParser
 
 #: subcommand -> (``"module"`` exposing ``main(argv) -> int``, or ``"module:function"``; one-line help)
 COMMANDS: Mapping[str, tuple[str, str]] = MappingProxyType(
@@ -43,7 +44,7 @@ def build_parser(commands: Mapping[str, tuple[str, str]] = COMMANDS) -> argparse
     """The top-level parser: global flags and the command name (:func:`dispatch` forwards the rest)."""
     width = max((len(name) for name in commands), default=0)
     listing = "\n".join(f"  {name:<{width}}  {help_}" for name, (_, help_) in commands.items())
-    parser = argparse.ArgumentParser(
+    parser = CommandParser(
         prog=PROG,
         usage=f"{PROG} [-h] [--version] [--debug] [--strict-plugins] COMMAND [ARGS ...]",
         description="Whole-body SMPL-X motion from text, speech and music.",

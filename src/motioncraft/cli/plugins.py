@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from motioncraft.cli.errors import PROG, run_guarded
+from motioncraft.cli.parsing import CommandParser
 from motioncraft.plugins.registry import DISABLE_ENV, KNOWN_MODALITIES, Check, PluginRecord, Registry, diagnose
 from motioncraft.plugins.scaffold import DEFAULT_FEATURE_DIM, DEFAULT_FEATURE_RATE, create_plugin
 
@@ -20,9 +21,9 @@ _STATUS_STYLE = {"ok": "green", "duplicate": "yellow"}
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=f"{PROG} plugins", description=__doc__.splitlines()[0])
+    parser = CommandParser(prog=f"{PROG} plugins", description=__doc__.splitlines()[0])
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
-    ls = actions.add_parser("list", help="list the installed modality plugins and their status")
+    ls = actions.add_parser("list", aliases=["ls"], help="list the installed modality plugins and their status")
     ls.add_argument("--json", action="store_true", help="print a JSON list of plugin records")
     ls.set_defaults(run=_list)
     doctor = actions.add_parser("doctor", help="import every part of each plugin and report what fails")

@@ -13,16 +13,9 @@ import typing
 from pathlib import Path
 
 from motioncraft.cli.errors import PROG, run_guarded
-from motioncraft.errors import ConfigError
+from motioncraft.cli.parsing import ConfigErrorParser as _Parser
 
 NAME = f"{PROG} push"
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse whose usage errors are one-line :class:`ConfigError`\\ s (exit code 2)."""
-
-    def error(self, message: str) -> typing.NoReturn:
-        raise ConfigError(f"{self.prog}: {message} (see --help)")
 
 
 def build_parser() -> argparse.ArgumentParser:

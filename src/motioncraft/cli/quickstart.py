@@ -13,12 +13,13 @@ import time
 from pathlib import Path
 
 from motioncraft.cli.errors import PROG
+from motioncraft.cli.parsing import CommandParser
 
 TEXT_PROMPT = "a person walks forward and waves with the right hand"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=f"{PROG} quickstart", description=__doc__.split("\n\n")[0])
+    p = CommandParser(prog=f"{PROG} quickstart", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="outputs/quickstart", help="folder for data, runs and results (default %(default)s)")
     p.add_argument("--t2m-steps", type=int, default=400, help="stage-1 training steps (default %(default)s)")
     p.add_argument("--branch-steps", type=int, default=100, help="training steps per control branch (default %(default)s)")

@@ -1,4 +1,4 @@
-"""``motioncraft recipes ls|show|cp`` — the recipes shipped with the core and the installed plugins."""
+"""``motioncraft recipes list|show|cp`` — the recipes shipped with the core and the installed plugins."""
 
 from __future__ import annotations
 
@@ -9,22 +9,23 @@ import sys
 from pathlib import Path
 
 from motioncraft.cli.errors import PROG, run_guarded
+from motioncraft.cli.parsing import CommandParser
 from motioncraft.errors import ConfigError
 from motioncraft.io.atomic import atomic_write_bytes
 from motioncraft.recipes import find_recipe, list_recipes
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=f"{PROG} recipes", description=__doc__.splitlines()[0])
+    parser = CommandParser(prog=f"{PROG} recipes", description=__doc__.splitlines()[0])
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
-    ls = actions.add_parser("ls", help="list every recipe with its source and description")
+    ls = actions.add_parser("list", aliases=["ls"], help="list every recipe with its source and description")
     ls.add_argument("--json", action="store_true", help="print a JSON list (name, path, source, description)")
     ls.set_defaults(run=_ls)
     show = actions.add_parser("show", help="print a recipe's YAML")
-    show.add_argument("name", metavar="NAME", help="recipe name (see 'ls') or path to a .yaml file")
+    show.add_argument("name", metavar="NAME", help="recipe name (see 'list') or path to a .yaml file")
     show.set_defaults(run=_show)
     cp = actions.add_parser("cp", help="copy a recipe to edit it")
-    cp.add_argument("name", metavar="NAME", help="recipe name (see 'ls') or path to a .yaml file")
+    cp.add_argument("name", metavar="NAME", help="recipe name (see 'list') or path to a .yaml file")
     cp.add_argument("dest", metavar="DEST", help="destination file, or a folder (existing or ending in /)")
     cp.add_argument("--overwrite", action="store_true", help="replace DEST if it exists")
     cp.set_defaults(run=_cp)

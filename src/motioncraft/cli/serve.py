@@ -14,20 +14,13 @@ import argparse
 import os
 import sys
 import tempfile
-import typing
 from pathlib import Path
 
 from motioncraft.cli.errors import PROG, run_guarded
+from motioncraft.cli.parsing import ConfigErrorParser as _Parser
 from motioncraft.errors import ConfigError
 
 NAME = f"{PROG} serve"
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse whose usage errors are one-line :class:`ConfigError`\\ s (exit code 2)."""
-
-    def error(self, message: str) -> typing.NoReturn:
-        raise ConfigError(f"{self.prog}: {message} (see --help)")
 
 
 def _size(text: str) -> tuple[int, int]:

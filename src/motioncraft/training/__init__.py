@@ -12,6 +12,7 @@ from motioncraft._lazy import lazy_exports
 
 _LAZY = {
     "ExportModel": "motioncraft.training.callbacks",
+    "StepProgressBar": "motioncraft.training.progress",
     "NonFiniteLossError": "motioncraft.training.diffusion",
     "cosine_with_warmup": "motioncraft.training.optim",
     "TextToMotion": "motioncraft.training.text_to_motion",
@@ -27,6 +28,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.training.control import ControlTraining, ExportBranch, feature_statistics  # noqa: F401
     from motioncraft.training.diffusion import NonFiniteLossError  # noqa: F401
     from motioncraft.training.optim import cosine_with_warmup  # noqa: F401
+    from motioncraft.training.progress import StepProgressBar  # noqa: F401
     from motioncraft.training.text_to_motion import TextToMotion  # noqa: F401
 
 

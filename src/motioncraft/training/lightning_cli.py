@@ -4,7 +4,9 @@ The recipe is resolved by name (core or plugin recipes) or path, its ``modalitie
 every ``class_path`` in it and in the overrides is checked against an allow-list of packages, and
 the cleaned YAML is handed to LightningCLI. Overrides may be torchtune-style ``key=value`` or
 LightningCLI-style ``--key value``; both reach the same parser, so an unknown key or a wrong type
-is a one-line error naming the key.
+is a one-line error naming the key. A recipe's ``RichProgressBar`` becomes
+:class:`~motioncraft.training.progress.StepProgressBar` (``step 120/400`` instead of ``Epoch 3/-2``), and
+Lightning's own deprecation warnings and tips are not shown (:func:`~motioncraft.training.progress.quiet_lightning`).
 """
 
 from __future__ import annotations
@@ -95,9 +97,22 @@ def prepare_recipe(name_or_path: str, *, allow_any_class: bool = False) -> tuple
     recipe = load_recipe(path)
     for key in RECIPE_ONLY_KEYS:
         recipe.pop(key, None)
+    _count_steps(recipe)
     if not allow_any_class:
         check_class_paths(recipe, allowed_packages(), source=str(path))
     return str(path), recipe
+
+
+#: Lightning's rich progress bar counts epochs ("Epoch 3/-2" in a step-bounded run): recipes get ours
+_PROGRESS_BARS = {"lightning.pytorch.callbacks.RichProgressBar": "motioncraft.training.progress.StepProgressBar"}
+
+
+def _count_steps(recipe: dict[str, Any]) -> None:
+    """Swap Lightning's ``RichProgressBar`` in ``trainer.callbacks`` for :class:`StepProgressBar` (same arguments)."""
+    callbacks = (recipe.get("trainer") or {}).get("callbacks")
+    for callback in callbacks if isinstance(callbacks, list) else []:
+        if isinstance(callback, dict) and callback.get("class_path") in _PROGRESS_BARS:
+            callback["class_path"] = _PROGRESS_BARS[callback["class_path"]]
 
 
 ROOT_REF = "${trainer.default_root_dir}"
@@ -145,9 +160,9 @@ def test(argv: list[str]) -> int:
 
 def run(subcommand: str, argv: list[str]) -> int:
     """Parse MotionCraft's own flags, then run LightningCLI's ``subcommand`` on the recipe."""
-    import argparse
+    from motioncraft.cli.parsing import CommandParser
 
-    parser = argparse.ArgumentParser(
+    parser = CommandParser(
         prog=f"motioncraft {subcommand}",
         description=f"Run Lightning's '{subcommand}' on a recipe. Extra arguments are overrides: "
         "key=value (e.g. trainer.max_steps=100 model.lr=1e-4 data.data_dir=data/synth) or --key value.",
@@ -156,7 +171,7 @@ def run(subcommand: str, argv: list[str]) -> int:
         add_help=True,
     )
     parser.add_argument("--recipe", required=True, help="recipe name (see 'motioncraft recipes ls') or a .yaml path")
-    parser.add_argument("--ckpt_path", "--ckpt-path", dest="ckpt_path", default=None,
+    parser.add_argument("--ckpt-path", default=None,
                         help="checkpoint to resume from, or 'last' for the run's latest checkpoint")
     parser.add_argument("--allow-any-class", action="store_true",
                         help="let the recipe instantiate classes from packages outside the allow-list")
@@ -207,7 +222,9 @@ def _make_cli(lightning_args: list[str], *, source: str, run: bool) -> Any:
     from lightning.pytorch import LightningDataModule, LightningModule
     from lightning.pytorch.cli import LightningCLI
 
-    with _argv_for_lightning():
+    from motioncraft.training.progress import quiet_lightning
+
+    with _argv_for_lightning(), quiet_lightning():
         try:
             return LightningCLI(
                 LightningModule,
