@@ -63,6 +63,6 @@ def test_quiet_lightning_keeps_other_warnings() -> None:
         warnings.simplefilter("always")
         with quiet_lightning():
             warnings.warn_explicit("old API", FutureWarning, "lightning/pytorch/x.py", 1, module="lightning.pytorch.x")
-            warnings.warn("your setting looks wrong", UserWarning)
+            warnings.warn("your setting looks wrong", UserWarning, stacklevel=1)
             warnings.warn_explicit("old API", FutureWarning, "mine.py", 1, module="mine")
     assert [str(w.message) for w in caught] == ["your setting looks wrong", "old API"]
