@@ -42,8 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--at", default=None, help="start seconds of each --text, comma-separated (e.g. 0,4)")
     p.add_argument("--timeline", default=None, help="timeline file: lines 'SECONDS caption' or a YAML/JSON list")
     p.add_argument("--prompts", default=None, help="file with one prompt per line: generate them all in one batch")
-    p.add_argument("--speech", default=None, help="speech audio file (wav, flac, ogg, mp3)")
-    p.add_argument("--music", default=None, help="music audio file (wav, flac, ogg, mp3)")
+    p.add_argument("--speech", default=None, help="speech audio: wav, flac, ogg, mp3, m4a, webm, or a video's sound track")
+    p.add_argument("--music", default=None, help="music audio: wav, flac, ogg, mp3, m4a, webm, or a video's sound track")
     p.add_argument("--cond", action="append", default=[], metavar="NAME=FILE",
                    help="input of another installed modality plugin, e.g. --cond grip=force.npy; repeatable")
     p.add_argument("--seconds", type=float, default=None, help="motion length (default: the audio's, or 6 s for text)")
