@@ -35,8 +35,12 @@ test: setup
 test-all: setup
 	$(BIN)/python -m pytest -q -m ''
 
+# ruff, then deptry: every third-party import declared in the pyproject of the package that imports it
 lint: setup
 	$(BIN)/python -m ruff check src tests plugins benchmarks scripts
+	$(BIN)/deptry src
+	$(BIN)/deptry --config plugins/motioncraft-speech/pyproject.toml plugins/motioncraft-speech/src
+	$(BIN)/deptry --config plugins/motioncraft-music/pyproject.toml plugins/motioncraft-music/src
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -355,5 +355,5 @@ def _bvhio():
             warnings.simplefilter("ignore", PendingDeprecationWarning)
             import bvhio
     except ImportError:
-        raise MotionCraftError("reading BVH files needs bvhio: pip install 'motioncraft[export]'") from None
+        raise MotionCraftError("reading BVH files needs bvhio: pip install 'motioncraft[bvh-import]'") from None
     return bvhio

@@ -37,7 +37,7 @@ def _mannequin_class():
     try:
         from mannequin import Mannequin
     except ImportError:
-        raise MotionCraftError("the mannequin style needs mannequin-x: pip install 'mannequin-x>=0.3'") from None
+        raise MotionCraftError("the mannequin style needs mannequin-x: pip install 'mannequin-x>=0.3,<0.4'") from None
     return Mannequin
 
 
