@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from motioncraft.audio.analysis import analyze_in_chunks
+from motioncraft.testing.numerics import assert_close_ulps
 
 SR, HOP, CONTEXT = 1000, 10, 3
 
@@ -29,7 +30,9 @@ def test_chunks_join_into_the_whole_signal_analysis(chunk_frames: int) -> None:
     np.testing.assert_allclose(centres, expected, rtol=1e-6)
     # the first frame's rise compares against the zero padding before the signal, as in one piece
     whole = centre_and_flux(np.concatenate([np.zeros(CONTEXT * HOP, np.float32), ramp]))[1][:, CONTEXT:]
-    np.testing.assert_allclose(rises, whole[:, :frames], rtol=1e-6, atol=1e-9)
+    # the same frames computed on other slices (vectorised numpy loops round by position): rises are differences
+    # of the analysed values, so rounding scales with the largest of those, not with each (tiny) difference
+    assert_close_ulps(rises, whole[:, :frames], ulps=16, scale=np.abs(whole[:, :frames]).max())
 
 
 def test_a_result_of_one_array_is_a_one_tuple() -> None:

@@ -2,6 +2,7 @@ import pytest
 import torch
 
 from motioncraft.errors import ConfigError, MotionCraftError
+from motioncraft.testing.numerics import assert_close_ulps
 from motioncraft.text.backends import (
     TEXT_BACKENDS,
     CLIPTextBackend,
@@ -58,7 +59,11 @@ def test_padding_invariance(minilm):
     n = mask_alone[0].sum().item()
     assert batch.shape[1] > alone.shape[1]
     assert torch.equal(mask_batch[1, :n], mask_alone[0, :n]) and not mask_batch[1, n:].any()
-    torch.testing.assert_close(batch[1, :n], alone[0, :n], atol=1e-5, rtol=0)
+    # The same caption in a batch with a longer one: the matmuls and attention softmaxes run on padded shapes,
+    # which BLAS kernels sum in a shape- and CPU-dependent order. A 6-layer float32 transformer drifts a few ULPs
+    # (here 3 ULPs at the largest state, ~5.4); 64 float32 ULPs of that largest state allow other CPUs, while
+    # attending to padding would move the states by ~0.1.
+    assert_close_ulps(batch[1, :n], alone[0, :n], ulps=64, scale=alone.abs().max())
 
 
 def test_none_means_no_text(minilm):
@@ -66,7 +71,8 @@ def test_none_means_no_text(minilm):
     assert not mask[0].any() and not mask[2].any() and mask[1].any()
     assert bool((states[0] == 0).all())
     alone, _ = minilm([SHORT])
-    torch.testing.assert_close(states[1, : alone.shape[1]], alone[0], atol=1e-5, rtol=0)
+    # batched with empty rows: other shapes, other summation order (see test_padding_invariance)
+    assert_close_ulps(states[1, : alone.shape[1]], alone[0], ulps=64, scale=alone.abs().max())
     states, mask = minilm([None, None])
     assert states.shape == (2, 1, 384) and not mask.any()
 
@@ -116,7 +122,8 @@ def test_tiny_clip_padding_invariance_and_truncation(tiny_clip_dir):
     alone, m1 = clip(["hi"])
     batch, m2 = clip(["a person walks forward and turns", "hi"])
     n = m1[0].sum().item()
-    torch.testing.assert_close(batch[1, :n], alone[0, :n], atol=1e-5, rtol=0)
+    # padded shapes sum in another order: float32 ULPs of the largest state (see test_padding_invariance)
+    assert_close_ulps(batch[1, :n], alone[0, :n], ulps=64, scale=alone.abs().max())
     with pytest.warns(UserWarning, match="77-token window of the clip"):
         states, mask = clip([" ".join(["walks"] * 100)])
     assert states.shape[1] == 77

@@ -3,6 +3,7 @@ import torch
 from safetensors.torch import load_file
 
 from motioncraft.errors import ConfigError
+from motioncraft.testing.numerics import assert_close_ulps
 from motioncraft.text.cache import TextFeatureCache
 
 
@@ -44,7 +45,9 @@ def test_cache_with_the_real_backend_matches_fresh_outputs(minilm):
     cached_states, cached_mask = cache(captions)
     fresh_states, fresh_mask = minilm(captions)
     assert torch.equal(cached_mask, fresh_mask)
-    torch.testing.assert_close(cached_states, fresh_states, atol=1e-5, rtol=0)
+    # the cache encodes each caption alone, the fresh call all three padded together: float32 matmuls on other
+    # shapes sum in another order, a few ULPs of the largest state (see test_backends.test_padding_invariance)
+    assert_close_ulps(cached_states, fresh_states, ulps=64, scale=fresh_states.abs().max())
 
 
 def test_lru_is_bounded_by_count(fake_backend):

@@ -2,6 +2,7 @@ import pytest
 import torch
 
 from motioncraft.errors import ConfigError
+from motioncraft.testing.numerics import assert_close_ulps
 from motioncraft.text.encoder import TextCondition, TextEncoder
 
 
@@ -56,7 +57,9 @@ def test_padding_invariance_of_the_encoder(minilm):
     alone = enc(["a person waves"])
     batch = enc(["a person walks forward, turns around and walks back to the start", "a person waves"])
     n = alone.mask[0].sum().item()
-    torch.testing.assert_close(batch.tokens[1, :n], alone.tokens[0, :n], atol=1e-5, rtol=0)
+    # padded shapes: the backend's and the encoder's float32 matmuls sum in a shape- and CPU-dependent order;
+    # 64 ULPs of the largest token value (attending to padding would move tokens by ~0.1)
+    assert_close_ulps(batch.tokens[1, :n], alone.tokens[0, :n], ulps=64, scale=alone.tokens.abs().max())
     assert bool((batch.tokens[1, n:] == 0).all())
 
 

@@ -18,6 +18,7 @@ from motioncraft.data.synth.build import (
 from motioncraft.data.synth.tracks import present_mask
 from motioncraft.errors import ConfigError
 from motioncraft.motion.layout import SLICES
+from motioncraft.testing.numerics import assert_close_ulps
 
 
 @pytest.mark.parametrize("kind", ["text", "speech", "music"])
@@ -37,7 +38,11 @@ def test_same_seed_same_arrays_other_seed_different(kind, bodies, one_thread):
 def test_a_sequence_does_not_depend_on_its_batch(bodies, one_thread):
     alone = generate("text", [5], seed=0, bodies=bodies)[0]
     batched = generate("text", range(3, 8), seed=0, bodies=bodies)[2]
-    assert alone.id == batched.id and np.array_equal(alone.motion, batched.motion)
+    assert alone.id == batched.id and alone.motion.shape == batched.motion.shape
+    # The batch is posed in one float64 pass over all its frames: vectorised kernels treat a row differently by
+    # where it falls in the buffer (SIMD body or scalar tail), so float64 results may differ in their last bits,
+    # which the float32 storage hides except at a rounding tie: at most 1 float32 ULP of a column's magnitude.
+    assert_close_ulps(alone.motion, batched.motion, ulps=1, scale=np.abs(batched.motion).max(axis=0))
 
 
 def test_default_splits_cover_every_action_and_leave_enough_test_clips():
