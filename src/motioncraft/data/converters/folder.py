@@ -16,8 +16,8 @@ motion files with the same id (``a.npz`` and ``a.bvh``) are an error. Split list
 files by id or by relative path with suffix. ``train.txt``, ``val.txt``, ``test.txt`` and ``captions.csv``
 directly in ``DIR`` are never motion captions.
 
-**Motion.** npz files are read by :func:`motioncraft.motion.smplx_io.load_motion`. AMASS files are Z-up
-(AMASS's world) and are turned into MotionCraft's Y-up frame; mc and BEAT2 files are Y-up already. BVH files
+**Motion.** npz files are read by :func:`motioncraft.motion.smplx_io.load_motion`, which turns AMASS files
+(Z-up, AMASS's world) into MotionCraft's Y-up frame; mc and BEAT2 files are Y-up already. BVH files
 are read by :func:`motioncraft.export.bvh_import.load_bvh_motion`; BVH of any other skeleton is refused with
 a message that says so. Every motion is resampled to 30 fps rotation-correctly.
 
@@ -85,21 +85,12 @@ def _read_npz(path: Path) -> Motion:
     motion = load_motion(path)
     with np.load(path, allow_pickle=False) as npz:  # load_motion has validated the archive
         convention = detect_convention(npz.files)
-    if convention == "amass":
-        motion = _amass_to_y_up(motion)
+    if convention == "amass":  # load_motion has turned it from AMASS's Z-up world into Y-up
         present = motion.present.clone()
         for slot in AMASS_ABSENT:
             present[SLICES[slot]] = False
         motion = Motion(motion.data, motion.fps, present, motion.meta)
     return Motion(motion.data, motion.fps, motion.present, {**motion.meta, "convention": str(convention)})
-
-
-def _amass_to_y_up(motion: Motion) -> Motion:
-    # The one place the folder builder turns AMASS's Z-up world into MotionCraft's Y-up frame; it goes away
-    # once motioncraft.motion.smplx_io converts AMASS files on reading.
-    from motioncraft.data.converters.humanml3d import z_up_to_y_up
-
-    return z_up_to_y_up(motion)
 
 
 def _read_bvh(path: Path) -> Motion:
