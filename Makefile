@@ -10,7 +10,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.motioncraft-installed
 DEMO_OUT ?= outputs/quickstart
 
-.PHONY: setup demo contact-sheet test test-all lint clean
+.PHONY: setup demo contact-sheet test test-e2e test-all lint clean
 
 setup: $(STAMP)
 
@@ -31,6 +31,11 @@ contact-sheet: setup
 
 test: setup
 	$(BIN)/python -m pytest -q
+
+# the slow end-to-end runs CI adds to `make test`: every paper-scale recipe for two steps (and under DDP), and
+# the browser test's audio upload and bad upload
+test-e2e: setup
+	$(BIN)/python -m pytest -q -m slow tests/training/test_paper_recipes.py tests/app/test_browser.py
 
 test-all: setup
 	$(BIN)/python -m pytest -q -m ''
