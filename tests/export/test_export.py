@@ -51,7 +51,7 @@ def test_real_beat2_file_exports_to_amass_and_bvh(tmp_path, shared_data):
 
 def test_format_from_suffix_and_unknown_formats(tmp_path):
     assert export_format_for(tmp_path / "x.bvh") == "bvh"
-    assert export_format_for(tmp_path / "x.NPZ") == "mc"
+    assert export_format_for(tmp_path / "x.NPZ") == "amass"  # the default npz convention (DEFAULT_CONVENTION)
     assert export_format_for(tmp_path / "x.npz", "beat2") == "beat2"
     with pytest.raises(ConfigError, match="mc, amass, beat2, bvh, glb, gltf"):
         export_format_for(tmp_path / "x.npz", "fbx")
