@@ -10,7 +10,7 @@ Long motions are generated window by window with outpainting (:mod:`.windows`); 
 Values the model's training data never had (its ``present`` mask: face shape always, face and jaw for
 HumanML3D-only models) are pinned to the neutral value at every sampling step and written as the neutral
 0, never as the network's untrained output. Text and control conditions are guided in the ``nested`` form
-by default (:data:`DEFAULT_GUIDANCE_FORM`, chosen by measurement; ``guidance_form="independent"`` for the
+by default (:data:`DEFAULT_GUIDANCE_FORM`; ``guidance_form="independent"`` for the
 compositional one, see :mod:`motioncraft.diffusion.guidance`).
 """
 
