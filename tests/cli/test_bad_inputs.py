@@ -180,6 +180,7 @@ def inputs(tmp_path_factory, model_dir, branch_dirs) -> dict[str, Path]:
     files["locked"].chmod(0)
     files["wav_text"] = _put(d / "notes.wav", "not audio at all\n")
     whole = speech_wav(d / "whole.wav", seconds=2.0)
+    files["wav_short"] = whole
     files["wav_truncated"] = _put(d / "cut.wav", whole.read_bytes()[: whole.stat().st_size // 3])
     files["wav_over_2h"] = sparse_wav(d / "over-two-hours.wav", HOURS_2 + 1)
     files["wav_2h"] = sparse_wav(d / "two-hours.wav", HOURS_2)
@@ -408,8 +409,14 @@ def test_render_with_a_two_hour_soundtrack_decodes_only_the_clip(inputs, tmp_pat
     result = run_cli("render", inputs["good"], "--audio", inputs["wav_2h"], "--out", out, "--size", "96x64",
                      cwd=tmp_path)
     assert result.code == 0, result.stderr
-    # the whole file at the 44.1 kHz mux rate would be 7200 s x 44100 x 4 B = 1.27 GB on its own
-    assert result.max_rss_mb < 1000, f"peak RSS {result.max_rss_mb:.0f} MB"
+    # the same render with a 2 s soundtrack, in the same conditions: the process's own baseline (torch, the
+    # renderer and the decoders; it varies with the machine and what earlier tests left in caches)
+    short = run_cli("render", inputs["good"], "--audio", inputs["wav_short"], "--out", tmp_path / "short.mp4",
+                    "--size", "96x64", cwd=tmp_path)
+    assert short.code == 0, short.stderr
+    # the whole file at the 44.1 kHz mux rate would be 7200 s x 44100 x 4 B = 1.27 GB on top of that baseline
+    extra = result.max_rss_mb - short.max_rss_mb
+    assert extra < 400, f"peak RSS {result.max_rss_mb:.0f} MB, {extra:.0f} MB above a 2 s soundtrack's"
     from motioncraft.render import probe_video
 
     info = probe_video(out)

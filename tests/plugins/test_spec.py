@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import replace
 from importlib import metadata
@@ -68,7 +69,10 @@ def test_plugin_pyproject_declares_the_entry_point(name: str) -> None:
     assert project["name"] == f"motioncraft-{name}"
     assert project["entry-points"]["motioncraft.modalities"] == {name: f"motioncraft_{name}.spec:SPEC"}
     assert any(dep.replace(" ", "").startswith("motioncraft>=0.1") for dep in project["dependencies"])
-    assert not any(dep.startswith("torch") for dep in project["dependencies"])  # the core pins torch's floor
+    # declared where imported (deptry), but the core pins torch's floor: a plugin adds no pin of its own
+    core = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["dependencies"]
+    torch_pins = [dep.replace(" ", "") for dep in (*project["dependencies"], *core) if re.match(r"torch\b", dep)]
+    assert len(set(torch_pins)) == 1, torch_pins
     assert (root / "README.md").is_file()
     installed = metadata.distribution(f"motioncraft-{name}").entry_points
     assert [(ep.name, ep.value) for ep in installed] == [(name, f"motioncraft_{name}.spec:SPEC")]

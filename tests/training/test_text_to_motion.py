@@ -4,9 +4,8 @@ import pytest
 import torch
 
 from motioncraft.errors import ConfigError
-from motioncraft.training import cosine_with_warmup
-
 from motioncraft.motion.representation import MotionRepresentation
+from motioncraft.training import cosine_with_warmup
 
 from .conftest import clip_batch, tiny_module
 
