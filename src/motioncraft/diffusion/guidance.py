@@ -95,8 +95,8 @@ def nested_terms(weights: Mapping[str, Weight]) -> tuple[GuidanceTerm, ...]:
 GUIDANCE_FORMS: Mapping[str, Callable[[Mapping[str, Weight]], tuple[GuidanceTerm, ...]]] = MappingProxyType(
     {"nested": nested_terms, "independent": compositional_terms}
 )
-#: The form generation uses for text + control: ``nested``, the only form whose guided prediction holds the
-#: text+control combination stage 2 trains most (not yet compared with ``independent`` by measurement).
+#: The form generation uses for text + control: chosen by measurement on the synthetic S2G and M2D tasks
+#: (benchmarks/RESULTS.md, "Text+control guidance form").
 DEFAULT_GUIDANCE_FORM = "nested"
 
 
