@@ -167,13 +167,9 @@ def _examples(args: argparse.Namespace, store: Any, pipelines: dict[str, Any]) -
 
 def _test_clips(store: Any) -> dict[str, Path]:
     """The first test-split speech and music recordings (the quick start's inputs)."""
-    found: dict[str, Path] = {}
-    for i, seq in enumerate(store):
-        path = store.audio_path(i)
-        if seq.split == "test" and path is not None:
-            for modality in seq.features:
-                found.setdefault(modality, path)
-    return found
+    from motioncraft.cli.quickstart import first_test_recordings
+
+    return first_test_recordings(store)
 
 
 def _score(motion: torch.Tensor, task_results: dict[str, Any]) -> dict[str, float | None]:

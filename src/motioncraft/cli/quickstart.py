@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import Any
 
 from motioncraft.cli.errors import PROG
 from motioncraft.cli.parsing import CommandParser
@@ -92,18 +93,23 @@ def main(argv: list[str]) -> int:
     return 0
 
 
-def _test_clips(data: Path) -> tuple[Path, Path]:
-    """The first test-split speech and music recordings of the synthetic dataset."""
-    from motioncraft.data.store import MotionStore
-    from motioncraft.errors import InputFileError
-
-    store = MotionStore.open(data)
+def first_test_recordings(store: Any) -> dict[str, Path]:
+    """Modality -> the first test-split recording of a :class:`~motioncraft.data.store.MotionStore` with it."""
     found: dict[str, Path] = {}
     for i, seq in enumerate(store):
         path = store.audio_path(i)
         if seq.split == "test" and path is not None:
             for modality in seq.features:
                 found.setdefault(modality, path)
+    return found
+
+
+def _test_clips(data: Path) -> tuple[Path, Path]:
+    """The first test-split speech and music recordings of the synthetic dataset."""
+    from motioncraft.data.store import MotionStore
+    from motioncraft.errors import InputFileError
+
+    found = first_test_recordings(MotionStore.open(data))
     missing = [m for m in ("speech", "music") if m not in found]
     if missing:
         raise InputFileError(f"the dataset has no test-split {' or '.join(missing)} audio", path=data)
