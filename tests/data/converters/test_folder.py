@@ -108,18 +108,34 @@ def test_builds_every_convention_with_captions_audio_and_splits(built):
     assert store.modalities["speech"].rate == 30.0
 
 
-def test_info_summarises_and_the_quickstart_recipe_trains_on_it(built, tmp_path, capsys):
+def test_the_readmes_own_data_commands_work_as_written(built, tmp_path, capsys):
+    """README "Train on your own motions": build (above), info, fit t2m, generate, fit the speech branch, generate."""
     from motioncraft.training.lightning_cli import run
 
     _, out = built
     assert data_cli("info", str(out)) == 0
     text = capsys.readouterr().out
     assert "6" in text and "speech" in text and "a person walks number 0" in text
-    root = tmp_path / "run"
-    overrides = [f"data.data_dir={out}", "data.batch_size=2", "trainer.max_steps=2", f"trainer.default_root_dir={root}",
-                 "trainer.val_check_interval=2"]  # fmt: skip
-    assert run("fit", ["--recipe", "t2m/quickstart-synth", *overrides]) == 0
-    assert (root / "model" / "model.safetensors").is_file()
+    t2m, s2g = tmp_path / "my-t2m", tmp_path / "my-s2g"
+    small = ["trainer.max_steps=2", "trainer.val_check_interval=2"]
+    assert run("fit", ["--recipe", "t2m/quickstart-synth", f"data.data_dir={out}", f"trainer.default_root_dir={t2m}",
+                       "data.batch_size=2", *small]) == 0  # fmt: skip
+    assert (t2m / "model" / "model.safetensors").is_file()
+    wave = tmp_path / "my_wave"
+    generate = ["generate", "--model", str(t2m / "model"), "--seconds", "1", "--steps", "2", "--device", "cpu"]
+    assert run_guarded(dispatch, [*generate, "--text", "a person waves", "--out", str(wave)]) == 0
+    assert Motion.load(wave / "motion.npz").num_frames == 30
+
+    # the talks carry speech features; the branch trains on the backbone above and speaks with it
+    assert run("fit", ["--recipe", "s2g-synth", f"data.data_dir={out}", f"model.backbone={t2m / 'model'}",
+                       f"trainer.default_root_dir={s2g}", "data.batch_size=2", *small]) == 0  # fmt: skip
+    assert (s2g / "branch" / "branch.json").is_file()
+    talk = tmp_path / "my_talk"
+    write_audio(tmp_path / "hello.wav", 1.5, seed=3)
+    assert run_guarded(dispatch, [*generate[:1], "--model", str(t2m / "model"), "--branch", str(s2g / "branch"),
+                                  "--speech", str(tmp_path / "hello.wav"), "--steps", "2", "--device", "cpu",
+                                  "--out", str(talk)]) == 0  # fmt: skip
+    assert abs(Motion.load(talk / "motion.npz").num_frames - 45) <= 1
 
 
 def test_a_corrupt_file_stops_the_build_naming_it_or_is_skipped_and_listed(tmp_path, capsys):
