@@ -15,13 +15,12 @@ from motioncraft.export.bvh import (
     bvh_channels,
     read_bvh,
     smplx_bvh_skeleton,
-    sole_floor_height,
     write_bvh,
 )
 from motioncraft.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from motioncraft.motion import layout
 from motioncraft.motion.motion import Motion
-from motioncraft.skeleton import JOINT_INDEX, JOINT_NAMES, PARENTS, joint_positions, rest_joints
+from motioncraft.skeleton import JOINT_INDEX, JOINT_NAMES, PARENTS, joint_positions, rest_joints, sole_floor_height
 from motioncraft.skeleton.fk import local_axis_angle
 
 with warnings.catch_warnings():  # bvhio's "import glm" is flagged by PyGLM >= 2.8

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from motioncraft.errors import ConfigError, MotionCraftError, OutputExistsError
-from motioncraft.export import EXPORT_FORMATS, check_output_path, export_format_for, export_motion, read_bvh
+from motioncraft.errors import ConfigError, OutputExistsError
+from motioncraft.export import EXPORT_FORMATS, export_format_for, export_motion, read_bvh
 from motioncraft.motion.motion import Motion
 
 BODY = ("root_orient", "pose_body", "pose_hand", "pose_jaw", "trans", "betas")
@@ -79,14 +79,3 @@ def test_output_checks(tmp_path, motion):
     assert existing.read_bytes() == b"old"
     export_motion(motion, existing, "mc", overwrite=True)
     assert Motion.load(existing).num_frames == motion.num_frames
-
-    blocker = tmp_path / "file"
-    blocker.write_text("not a folder")
-    with pytest.raises(MotionCraftError, match="not a directory") as info:
-        check_output_path(blocker / "sub" / "m.npz")
-    assert "m.npz" in str(info.value)
-    with pytest.raises(MotionCraftError, match="is a directory"):
-        check_output_path(tmp_path, overwrite=True)
-    # missing folders below a writable one are fine (created on write)
-    assert check_output_path(tmp_path / "new" / "deeper" / "m.npz").name == "m.npz"
-    assert not (tmp_path / "new").exists()

@@ -21,7 +21,7 @@ POSITION_TOL = 1e-4
 @pytest.mark.parametrize("suffix", [".glb", ".gltf"])
 def test_round_trip_same_joints_frames_and_pose(tmp_path, make_motion, suffix):
     motion = make_motion(frames=17, fps=30.0, seed=3)
-    path = motion.export(tmp_path / f"m{suffix}")
+    path = export_motion(motion, tmp_path / f"m{suffix}")
     back = read_gltf(path)
     assert back.names == JOINT_NAMES
     assert back.parents == PARENTS

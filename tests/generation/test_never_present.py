@@ -9,6 +9,7 @@ import torch
 import motioncraft
 from motioncraft.checkpoints import save_model
 from motioncraft.diffusion.ddim import DDIMSampler
+from motioncraft.export import export_motion
 from motioncraft.motion.layout import FRAME_DIM, SLICES
 from motioncraft.testing.models import tiny_base_model
 
@@ -69,16 +70,16 @@ def test_every_written_file_holds_neutral_zeros_and_the_mask(faceless_model, tmp
     motion = pipe.generate("a person waves", seconds=1.0, steps=3, seed=2)
     present = _present().numpy()
 
-    motion.export(tmp_path / "m.npz", "mc")
+    export_motion(motion, tmp_path / "m.npz", "mc")
     with np.load(tmp_path / "m.npz") as z:
         assert np.array_equal(z["present"], present)
         assert np.array_equal(z["motion"][:, ~present], np.zeros((motion.num_frames, int((~present).sum()))))
-    motion.export(tmp_path / "a.npz", "amass")
+    export_motion(motion, tmp_path / "a.npz", "amass")
     with np.load(tmp_path / "a.npz") as z:
         assert np.array_equal(z["motioncraft_present"], present)
         assert np.array_equal(z["poses"][:, 66:69], np.zeros((motion.num_frames, 3)))
         assert np.array_equal(z["pose_jaw"], np.zeros((motion.num_frames, 3)))
-    motion.export(tmp_path / "b.npz", "beat2")
+    export_motion(motion, tmp_path / "b.npz", "beat2")
     with np.load(tmp_path / "b.npz") as z:
         assert np.array_equal(z["motioncraft_present"], present)
         assert np.array_equal(z["poses"][:, 66:69], np.zeros((motion.num_frames, 3)))
@@ -87,7 +88,7 @@ def test_every_written_file_holds_neutral_zeros_and_the_mask(faceless_model, tmp
     pytest.importorskip("bvhio")
     from motioncraft.export import read_bvh
 
-    motion.export(tmp_path / "m.bvh")
+    export_motion(motion, tmp_path / "m.bvh")
     bvh = read_bvh(tmp_path / "m.bvh")
     jaw = bvh.skeleton.names.index("jaw")
     assert np.array_equal(bvh.rotations[:, jaw], np.broadcast_to(np.eye(3), (motion.num_frames, 3, 3)))

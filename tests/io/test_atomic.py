@@ -11,7 +11,13 @@ import pytest
 
 from motioncraft.errors import MotionCraftError, OutputExistsError
 from motioncraft.io import atomic
-from motioncraft.io.atomic import OutputWriteError, atomic_path, atomic_write_bytes, atomic_write_text
+from motioncraft.io.atomic import (
+    OutputWriteError,
+    atomic_path,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_output_path,
+)
 
 
 class Boom(Exception):
@@ -131,3 +137,22 @@ def test_replace_dir_swaps_a_folder_and_leaves_no_trash(tmp_path):
     replace_dir(again, target)
     assert sorted(p.name for p in target.iterdir()) == ["b.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # staging moved, old folder deleted
+
+
+def test_output_path_checks_name_the_output(tmp_path):
+    existing = tmp_path / "e.npz"
+    existing.write_bytes(b"old")
+    with pytest.raises(OutputExistsError, match="e.npz"):
+        check_output_path(existing)
+    assert check_output_path(existing, overwrite=True) == existing
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    with pytest.raises(MotionCraftError, match="not a directory") as info:
+        check_output_path(blocker / "sub" / "m.npz")
+    assert "m.npz" in str(info.value)
+    with pytest.raises(MotionCraftError, match="is a directory"):
+        check_output_path(tmp_path, overwrite=True)
+    # missing folders below a writable one are fine (created on write)
+    assert check_output_path(tmp_path / "new" / "deeper" / "m.npz").name == "m.npz"
+    assert not (tmp_path / "new").exists()

@@ -41,7 +41,7 @@ def _gradio():
 
 def page_head() -> str:
     """The ``<head>`` additions: the 3D viewer's script, inlined (no file to fetch, no CDN)."""
-    from motioncraft.render.web_viewer import viewer_script
+    from motioncraft.viewer import viewer_script
 
     return f"<script>{viewer_script()}</script>"
 

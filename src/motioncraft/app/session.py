@@ -119,8 +119,8 @@ class Studio:
         """Run ``request``; every user error is a :class:`~motioncraft.errors.MotionCraftError` (one line)."""
         from motioncraft.export import export_motion
         from motioncraft.generation.timeline import read_timeline
+        from motioncraft.motion.display import motion_viewer_html
         from motioncraft.render import render_motion
-        from motioncraft.render.web_viewer import viewer_html
 
         self._check(request)
         folder = self.results / uuid.uuid4().hex
@@ -156,7 +156,7 @@ class Studio:
             "glb": export_motion(motion, folder / "motion.glb", "glb", mannequin=True),
         }
         downloads["json"] = _record(folder / "motion.json", motion, request, inputs, downloads)
-        return Result(folder, motion, video, downloads, viewer_html(motion, include_script=False))
+        return Result(folder, motion, video, downloads, motion_viewer_html(motion, include_script=False))
 
     def close(self) -> None:
         """Remove the app's temporary folder (only when the studio created it)."""

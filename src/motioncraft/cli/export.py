@@ -49,7 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str]) -> int:
     """Run ``motioncraft export`` with ``argv`` (the arguments after ``export``)."""
-    from motioncraft.export import check_output_path, export_format_for, export_motion
+    from motioncraft.export import export_format_for, export_motion
+    from motioncraft.io import check_output_path
     from motioncraft.motion.motion import Motion
 
     args = build_parser().parse_args(argv)

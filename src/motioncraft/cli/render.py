@@ -66,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str]) -> int:
     """Run ``motioncraft render`` with ``argv`` (the arguments after ``render``)."""
-    from motioncraft.export import check_output_path
+    from motioncraft.io import check_output_path
     from motioncraft.motion.motion import Motion
     from motioncraft.render import render_motion
 

@@ -11,7 +11,6 @@ atomic rename.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import partial
@@ -19,10 +18,10 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from motioncraft.errors import ConfigError, MotionCraftError
+from motioncraft.errors import ConfigError
 from motioncraft.export.bvh import BVH_UNITS, ROTATION_ORDERS, BvhMotion, BvhSkeleton, read_bvh, write_bvh
 from motioncraft.export.gltf import GltfMotion, export_gltf, read_gltf
-from motioncraft.io.atomic import ensure_writable
+from motioncraft.io import check_output_path
 from motioncraft.motion.motion import Motion
 from motioncraft.motion.smplx_io import DEFAULT_CONVENTION
 
@@ -34,7 +33,6 @@ __all__ = [
     "BvhSkeleton",
     "ExportFormat",
     "GltfMotion",
-    "check_output_path",
     "export_format_for",
     "export_gltf",
     "export_motion",
@@ -98,25 +96,6 @@ def export_format_for(path: str | Path, fmt: str | None = None) -> str:
     if fmt not in EXPORT_FORMATS:
         raise ConfigError(f"unknown export format {fmt!r}; expected one of {', '.join(EXPORT_FORMATS)}")
     return fmt
-
-
-def check_output_path(path: str | Path, *, overwrite: bool = False) -> Path:
-    """Refuse, before any work is done, an output that exists (without ``overwrite``) or cannot be written.
-
-    Checks the nearest existing ancestor folder: it must be a writable directory (missing folders
-    below it are created when the file is written).
-    """
-    path = ensure_writable(path, overwrite=overwrite)
-    if path.is_dir():
-        raise MotionCraftError("is a directory; give a file name for the output", path=path)
-    parent = path.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise MotionCraftError(f"cannot create the output: {parent} is not a directory", path=path)
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise MotionCraftError(f"cannot write the output: no write permission in {parent}", path=path)
-    return path
 
 
 def export_motion(

@@ -49,9 +49,9 @@ from motioncraft.geometry.rotations import axis_angle_to_matrix, quaternion_to_m
 from motioncraft.io.atomic import atomic_path
 from motioncraft.motion.layout import SLICES
 from motioncraft.motion.motion import Motion
-from motioncraft.skeleton import JOINT_INDEX, JOINT_NAMES, PARENTS, floor_height, joint_positions
+from motioncraft.skeleton import JOINT_NAMES, PARENTS, sole_floor_height
 from motioncraft.skeleton.fk import local_axis_angle
-from motioncraft.skeleton.rest_pose import rest_joints, rest_stature
+from motioncraft.skeleton.rest_pose import rest_joints
 
 __all__ = [
     "BVH_UNITS",
@@ -61,7 +61,6 @@ __all__ = [
     "bvh_channels",
     "read_bvh",
     "smplx_bvh_skeleton",
-    "sole_floor_height",
     "write_bvh",
 ]
 
@@ -255,18 +254,6 @@ def _check_order(order: str) -> str:
     if order not in ROTATION_ORDERS:
         raise ConfigError(f"unknown BVH rotation order {order!r}; expected one of {', '.join(ROTATION_ORDERS)}")
     return order
-
-
-def sole_floor_height(data: torch.Tensor, joints: torch.Tensor | None = None) -> float:
-    """Floor height (y) under the soles of a ``(F, 322)`` motion: the foot-joint floor estimate of
-    :func:`~motioncraft.skeleton.floor_height` lowered by the toe joint's rest height above the sole.
-
-    ``joints``: the motion's world joints ``(F, 55, 3)`` if already computed.
-    """
-    joints = joint_positions(data) if joints is None else joints
-    betas = data[:, SLICES["betas"]].mean(0)
-    toe_clearance = rest_joints(betas)[JOINT_INDEX["left_foot"], 1] - rest_stature(betas).sole
-    return float(floor_height(joints) - toe_clearance)
 
 
 def _hierarchy_text(skeleton: BvhSkeleton, order: str) -> str:

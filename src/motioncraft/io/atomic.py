@@ -40,6 +40,25 @@ def ensure_writable(path: str | Path, *, overwrite: bool = False) -> Path:
     return path
 
 
+def check_output_path(path: str | Path, *, overwrite: bool = False) -> Path:
+    """Refuse, before any work is done, an output that exists (without ``overwrite``) or cannot be written.
+
+    Checks the nearest existing ancestor folder: it must be a writable directory (missing folders
+    below it are created when the file is written).
+    """
+    path = ensure_writable(path, overwrite=overwrite)
+    if path.is_dir():
+        raise MotionCraftError("is a directory; give a file name for the output", path=path)
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise MotionCraftError(f"cannot create the output: {parent} is not a directory", path=path)
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise MotionCraftError(f"cannot write the output: no write permission in {parent}", path=path)
+    return path
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path, *, overwrite: bool = True) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it onto ``path`` if the block succeeds.

@@ -12,7 +12,6 @@ import operator
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import torch
 
@@ -228,34 +227,13 @@ class Motion:
 
         return load_motion(path, convention=convention)
 
-    def export(self, path: str | Path, fmt: str | None = None, *, overwrite: bool = False, **options: Any) -> Path:
-        """Write as ``fmt`` (``mc``, ``amass``, ``beat2`` npz, ``bvh``, ``glb`` or ``gltf``; None: from the suffix).
-
-        Options go to the writer, e.g. ``unit="cm"`` for BVH or ``mannequin=True`` for glTF.
-        """
-        from motioncraft.export import export_motion
-
-        return export_motion(self, path, fmt, overwrite=overwrite, **options)
-
-    def render(self, path: str | Path, **options: Any) -> Path:
-        """An MP4/GIF preview (see :func:`motioncraft.render.render_motion` for the options, e.g. ``audio=``)."""
-        from motioncraft.render import render_motion
-
-        return render_motion(self, path, **options)
-
     # ----------------------------------------------------------------- notebooks
     def _repr_html_(self) -> str:
         """Jupyter's rich display: an interactive 3D view (orbit, play/pause, scrub); no network needed."""
-        from motioncraft.render.web_viewer import viewer_html
+        from motioncraft.motion.display import motion_viewer_html  # display.py imports this module
 
-        return viewer_html(self, height=360, title=f"{self.num_frames} frames, {self.seconds:.2f} s at {self.fps:g} fps")
-
-    def show(self, *, video: bool = False, audio: Any = None, height: int = 420) -> None:
-        """Display the motion in a notebook: the 3D view, and with ``video=True`` also an MP4 preview
-        (``audio``: a sound file or ``(samples, rate)`` muxed into it). Needs IPython."""
-        from motioncraft.render.web_viewer import show_motion
-
-        show_motion(self, video=video, audio=audio, height=height)
+        title = f"{self.num_frames} frames, {self.seconds:.2f} s at {self.fps:g} fps"
+        return motion_viewer_html(self, height=360, title=title)
 
     def __repr__(self) -> str:
         return (

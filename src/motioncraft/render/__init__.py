@@ -20,9 +20,8 @@ import numpy as np
 import torch
 
 from motioncraft.errors import ConfigError
-from motioncraft.export import check_output_path
-from motioncraft.export.bvh import sole_floor_height
 from motioncraft.geometry.rotations import axis_angle_to_matrix
+from motioncraft.io import check_output_path
 from motioncraft.motion.motion import Motion
 from motioncraft.render.camera import VIEWS, heading, plan_cameras
 from motioncraft.render.skeleton_video import PreviewScene, SkeletonRenderer
@@ -37,7 +36,7 @@ from motioncraft.render.video import (
     probe_video,
     video_format_for,
 )
-from motioncraft.skeleton import joint_positions
+from motioncraft.skeleton import joint_positions, sole_floor_height
 
 __all__ = [
     "DEFAULT_SIZE",

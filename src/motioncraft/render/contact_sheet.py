@@ -21,8 +21,7 @@ import numpy as np
 import torch
 
 from motioncraft.errors import ConfigError
-from motioncraft.export import check_output_path
-from motioncraft.io.atomic import atomic_write_bytes
+from motioncraft.io.atomic import atomic_write_bytes, check_output_path
 from motioncraft.motion.layout import SLICES
 from motioncraft.motion.motion import Motion
 from motioncraft.render.skeleton_video import (

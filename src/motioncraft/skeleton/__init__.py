@@ -8,6 +8,7 @@ from motioncraft.skeleton.contact import (
     foot_heights,
     foot_speeds,
     ground,
+    sole_floor_height,
 )
 from motioncraft.skeleton.fk import (
     FKOutput,
@@ -50,6 +51,7 @@ __all__ = [
     "foot_speeds",
     "forward_kinematics",
     "ground",
+    "sole_floor_height",
     "hand_mean",
     "joint_group",
     "joint_index",

@@ -15,8 +15,10 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor
 
-from motioncraft.motion.layout import FPS
-from motioncraft.skeleton.kinematic_tree import JOINT_GROUPS, JOINT_NAMES, NUM_JOINTS
+from motioncraft.layout import FPS, SLICES
+from motioncraft.skeleton.fk import joint_positions
+from motioncraft.skeleton.kinematic_tree import JOINT_GROUPS, JOINT_INDEX, JOINT_NAMES, NUM_JOINTS
+from motioncraft.skeleton.rest_pose import rest_joints, rest_stature
 
 __all__ = [
     "CONTACT_JOINTS",
@@ -29,6 +31,7 @@ __all__ = [
     "foot_heights",
     "foot_speeds",
     "ground",
+    "sole_floor_height",
 ]
 
 CONTACT_JOINTS: tuple[int, ...] = JOINT_GROUPS["feet"]
@@ -57,6 +60,18 @@ def floor_height(joints: Tensor, up_axis: int = 1, quantile: float = DEFAULT_FLO
     _check(joints, up_axis)
     lowest = joints[..., list(CONTACT_JOINTS), up_axis].amin(-1)  # (..., F)
     return torch.quantile(lowest, quantile, dim=-1)
+
+
+def sole_floor_height(data: Tensor, joints: Tensor | None = None) -> float:
+    """Floor height (y) under the soles of a ``(F, 322)`` motion: the foot-joint floor estimate of
+    :func:`floor_height` lowered by the toe joint's rest height above the sole.
+
+    ``joints``: the motion's world joints ``(F, 55, 3)`` if already computed.
+    """
+    joints = joint_positions(data) if joints is None else joints
+    betas = data[:, SLICES["betas"]].mean(0)
+    toe_clearance = rest_joints(betas)[JOINT_INDEX["left_foot"], 1] - rest_stature(betas).sole
+    return float(floor_height(joints) - toe_clearance)
 
 
 def foot_heights(

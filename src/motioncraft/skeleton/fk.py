@@ -16,7 +16,7 @@ import torch
 from torch import Tensor
 
 from motioncraft.geometry.rotations import axis_angle_to_matrix
-from motioncraft.motion.layout import FRAME_DIM, SLICES, joint_dims
+from motioncraft.layout import FRAME_DIM, SLICES, joint_dims
 from motioncraft.skeleton.kinematic_tree import NUM_JOINTS, PARENTS, UNSTORED_JOINTS
 from motioncraft.skeleton.rest_pose import hand_mean, rest_joints
 

@@ -2,7 +2,7 @@
  *
  * No dependencies and no network: the page (or notebook cell) embeds this script and each
  * <div class="mc-viewer" data-motion="{...}"> carries its JSON payload, made by
- * motioncraft.render.web_viewer (world joint positions per frame, parents, fps, floor height). The
+ * motioncraft.viewer (world joint positions per frame, parents, fps, floor height). The
  * skeleton is ~54 line segments, drawn on a 2D canvas with a perspective camera, so it needs no WebGL and
  * runs in headless browsers, notebooks and remote desktops alike.
  *
