@@ -6,7 +6,7 @@
 # switched component differs: 400 steps of 16 clips.
 seed_everything: 0
 model:
-  class_path: motioncraft.training.TextToMotion
+  class_path: motioncraft.training.TextToMotionTraining
   init_args:
     size: tiny
     backbone: {static_graph: false, dynamic_graph: false}

@@ -4,7 +4,7 @@
 # Scale out with overrides, e.g. trainer.devices=8 trainer.num_nodes=2 (DDP via Lightning).
 seed_everything: 0
 model:
-  class_path: motioncraft.training.TextToMotion
+  class_path: motioncraft.training.TextToMotionTraining
   init_args:
     size: tiny
     text_backend: clip

@@ -1,7 +1,7 @@
 # Quick-start backbone on the bundled synthetic dataset: the Tiny architecture narrowed to 2 layers of 12x32 so a 2-core CPU trains it in minutes
 seed_everything: 0
 model:
-  class_path: motioncraft.training.TextToMotion
+  class_path: motioncraft.training.TextToMotionTraining
   init_args:
     size: tiny
     backbone: {num_layers: 2, part_dim: 32, ff_dim: 128, max_frames: 120}

@@ -1,7 +1,7 @@
 # Tiny backbone (4 layers, 12x64) on the bundled synthetic dataset; the quick start's text-to-motion stage
 seed_everything: 0
 model:
-  class_path: motioncraft.training.TextToMotion
+  class_path: motioncraft.training.TextToMotionTraining
   init_args:
     size: tiny
     text_backend: minilm

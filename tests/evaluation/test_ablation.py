@@ -84,7 +84,7 @@ def test_rows_resolve_from_names_files_and_all(tmp_path):
         resolve_rows("full,full")
     bad = tmp_path / "bad.yaml"
     bad.write_text("model: {class_path: motioncraft.evaluation.training.EvaluatorModule}\ntrainer: {max_steps: 3}\n")
-    with pytest.raises(ConfigError, match="TextToMotion"):
+    with pytest.raises(ConfigError, match="TextToMotionTraining"):
         AblationRow.from_recipe("bad", bad)
 
 

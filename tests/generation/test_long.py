@@ -21,10 +21,10 @@ from motioncraft.skeleton.fk import joint_positions
 @pytest.fixture(scope="module")
 def smooth_model(tmp_path_factory):
     """A tiny model trained for a few hundred steps on smooth motions, so its samples are smooth too."""
-    from motioncraft.training import TextToMotion
+    from motioncraft.training import TextToMotionTraining
 
     torch.manual_seed(0)
-    module = TextToMotion(
+    module = TextToMotionTraining(
         size="tiny",
         backbone={"num_layers": 2, "part_dim": 16, "ff_dim": 32, "num_heads": 2, "moe_placement": "none", "max_frames": 64},
         text_width=32, text_layers=1, text_heads=2, text_ff_dim=64, cond_dropout=0.2, lr=3e-3,

@@ -17,11 +17,11 @@ TINY_TEXT = {"text_width": 32, "text_layers": 1, "text_heads": 2, "text_ff_dim":
 
 
 def tiny_module(**overrides):
-    from motioncraft.training import TextToMotion
+    from motioncraft.training import TextToMotionTraining
 
     kwargs = {"size": "tiny", "backbone": dict(TINY_BACKBONE), **TINY_TEXT, "cond_dropout": 0.0, "lr": 1e-3}
     kwargs.update(overrides)
-    return TextToMotion(**kwargs)
+    return TextToMotionTraining(**kwargs)
 
 
 def clip_batch(num: int = 4, frames: int = 40, seed: int = 0) -> dict:

@@ -34,13 +34,13 @@ def test_class_paths_outside_the_allow_list_are_refused():
     recipe = {"model": {"class_path": "os.system", "init_args": {}}}
     with pytest.raises(ConfigError, match="os.system"):
         check_class_paths(recipe, ("motioncraft", "torch"), source="r.yaml")
-    check_class_paths({"model": {"class_path": "motioncraft.training.TextToMotion"}}, ("motioncraft",), source="r")
+    check_class_paths({"model": {"class_path": "motioncraft.training.TextToMotionTraining"}}, ("motioncraft",), source="r")
 
 
 def test_parser_errors_condense_to_the_key_and_problem():
     message = (
         'Parser key "model":\n  Does not validate against any of the Union subtypes\n  Subtypes: [...]\n  Errors:\n'
-        "    - Problem with given class_path 'motioncraft.training.TextToMotion':\n        Option 'bogus' is not accepted\n"
+        "    - Problem with given class_path 'motioncraft.training.TextToMotionTraining':\n        Option 'bogus' is not accepted\n"
         "    - Expected a <class 'NoneType'>\n  Given value type: <class 'dict'>"
     )
     line = condense_parser_error(message)
@@ -62,7 +62,7 @@ def test_every_shipped_t2m_recipe_parses_and_instantiates(name, tmp_path):
         # validate everything but those two against what this machine has
         overrides += ["trainer.precision=32-true", "model.text_backend=minilm"]
     cli = validate_recipe(name, overrides)
-    assert cli.model.__class__.__name__ == "TextToMotion"
+    assert cli.model.__class__.__name__ == "TextToMotionTraining"
     assert cli.datamodule.__class__.__name__ == "MotionDataModule"
     assert cli.trainer.max_steps > 0
 

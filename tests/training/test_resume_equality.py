@@ -19,7 +19,7 @@ from safetensors.torch import load_file
 from motioncraft.checkpoints import load_lightning_checkpoint
 from motioncraft.data.store import DatasetWriter
 from motioncraft.motion.layout import FRAME_DIM, SLICES
-from motioncraft.training import TextToMotion
+from motioncraft.training import TextToMotionTraining
 from motioncraft.training.lightning_cli import run
 
 from .conftest import TINY_BACKBONE, TINY_TEXT
@@ -76,14 +76,14 @@ def test_interrupted_and_resumed_fit_reaches_the_same_weights(tmp_path, monkeypa
     assert run("fit", ["--recipe", str(straight)]) == 0
 
     interrupted, root = _recipe(tmp_path, "interrupted", dataset, sampling)
-    original = TextToMotion.training_step
+    original = TextToMotionTraining.training_step
 
     def crash_at_step_3(self, batch, batch_idx):
         if self.global_step == 3:
             raise Crash
         return original(self, batch, batch_idx)
 
-    monkeypatch.setattr(TextToMotion, "training_step", crash_at_step_3)
+    monkeypatch.setattr(TextToMotionTraining, "training_step", crash_at_step_3)
     with pytest.raises(Crash):
         run("fit", ["--recipe", str(interrupted)])
     monkeypatch.undo()

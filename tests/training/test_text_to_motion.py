@@ -175,3 +175,41 @@ def test_a_sequence_without_caption_trains_as_an_unconditional_row(monkeypatch):
     out = module.diffusion_loss(batch, torch.Generator().manual_seed(0))
     assert torch.isfinite(out["loss"]) and seen == [["a person waves", None, None]]
     out["loss"].backward()
+
+
+def test_checkpoint_written_before_the_rename_still_loads(tmp_path):
+    """LightningCLI records the class in the checkpoint's hparams (``_class_path``); before the rename it was
+    ``motioncraft.training.TextToMotion``, and such checkpoints load as :class:`TextToMotionTraining`."""
+    import lightning
+
+    from motioncraft.training import TextToMotionTraining
+
+    torch.manual_seed(0)
+    module = tiny_module()
+    hparams = {"_class_path": "motioncraft.training.TextToMotion",
+               "_instantiator": "lightning.pytorch.cli.instantiate_module", **dict(module.hparams)}
+    path = tmp_path / "old.ckpt"
+    torch.save({"state_dict": module.state_dict(), "hyper_parameters": hparams,
+                "pytorch-lightning_version": lightning.__version__}, path)
+    with pytest.warns(DeprecationWarning, match="TextToMotion was renamed .*TextToMotionTraining"):
+        loaded = TextToMotionTraining.load_from_checkpoint(path, weights_only=False)
+    assert type(loaded) is TextToMotionTraining
+    for name, value in module.state_dict().items():
+        torch.testing.assert_close(loaded.state_dict()[name], value, rtol=0, atol=0, msg=name)
+    with pytest.raises(AttributeError, match="TextToMotionNever"):
+        import motioncraft.training
+
+        motioncraft.training.TextToMotionNever  # noqa: B018
+
+
+def test_a_size_that_is_not_one_of_the_named_ones_is_a_one_line_recipe_error(tmp_path):
+    from typing import get_args
+
+    from motioncraft.models.config import SIZES, SizeName
+    from motioncraft.training.lightning_cli import validate_recipe
+
+    assert set(get_args(SizeName)) == set(SIZES)
+    with pytest.raises(ConfigError) as info:
+        validate_recipe("t2m/tiny-synth", [f"trainer.default_root_dir={tmp_path}", "model.size=huge"])
+    message = str(info.value)
+    assert "\n" not in message and "size" in message and "huge" in message and "small-deep" in message

@@ -62,7 +62,7 @@ class AblationRow:
     static_graph: bool
     dynamic_graph: bool
     max_steps: int
-    #: what the denoiser models and its loss (``TextToMotion``'s arguments; the defaults when the recipe is silent)
+    #: what the denoiser models and its loss (``TextToMotionTraining``'s arguments; the defaults when the recipe is silent)
     model_space: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -75,8 +75,8 @@ class AblationRow:
         recipe = read_yaml_mapping(path)
         model = recipe.get("model") or {}
         args = model.get("init_args") or {}
-        if not str(model.get("class_path", "")).endswith("TextToMotion"):
-            raise ConfigError("an ablation row must be a text-to-motion (TextToMotion) recipe", path=path)
+        if not str(model.get("class_path", "")).endswith("TextToMotionTraining"):
+            raise ConfigError("an ablation row must be a text-to-motion (TextToMotionTraining) recipe", path=path)
         size = str(args.get("size", REFERENCE_SIZE))
         config = BackboneConfig.named(size, **dict(args.get("backbone") or {}))
         steps = (recipe.get("trainer") or {}).get("max_steps")
@@ -96,17 +96,17 @@ class AblationRow:
         )
 
 
-#: ``TextToMotion`` arguments that choose the model space and the loss (the representation ablation's switches)
+#: ``TextToMotionTraining`` arguments that choose the model space and the loss (the representation ablation's switches)
 MODEL_SPACE_ARGS = ("canonical_windows", "root_encoding", "velocity_loss_weight", "loss_weights")
 
 
 def model_space_of(init_args: Mapping[str, Any]) -> dict[str, Any]:
-    """The model-space switches of a ``TextToMotion`` recipe's ``init_args``, defaults filled in."""
+    """The model-space switches of a ``TextToMotionTraining`` recipe's ``init_args``, defaults filled in."""
     import inspect
 
-    from motioncraft.training.text_to_motion import TextToMotion
+    from motioncraft.training.text_to_motion import TextToMotionTraining
 
-    params = inspect.signature(TextToMotion.__init__).parameters
+    params = inspect.signature(TextToMotionTraining.__init__).parameters
     out = {k: init_args.get(k, params[k].default) for k in MODEL_SPACE_ARGS}
     out["loss_weights"] = dict(out["loss_weights"] or {})
     return out

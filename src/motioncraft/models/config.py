@@ -10,14 +10,22 @@ import dataclasses
 import json
 from dataclasses import dataclass, fields
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from motioncraft.errors import ConfigError
 
+#: The enumerated fields' types: a recipe with another value is refused by the CLI's parser (naming the
+#: allowed ones), and :meth:`BackboneConfig.problems` checks configs built from Python or read from JSON.
+MoePlacement = Literal["last", "every", "none"]
+StaticGraphInit = Literal["identity", "random_softmax"]
+PositionalEncoding = Literal["learned", "sinusoidal"]
+#: the keys of :data:`SIZES`
+SizeName = Literal["tiny", "small", "small-deep", "medium", "large"]
+
 #: Accepted values of the enumerated fields.
-MOE_PLACEMENTS = ("last", "every", "none")
-STATIC_GRAPH_INITS = ("identity", "random_softmax")
-POSITIONAL_ENCODINGS = ("learned", "sinusoidal")
+MOE_PLACEMENTS: tuple[str, ...] = get_args(MoePlacement)
+STATIC_GRAPH_INITS: tuple[str, ...] = get_args(StaticGraphInit)
+POSITIONAL_ENCODINGS: tuple[str, ...] = get_args(PositionalEncoding)
 
 #: Named sizes: (layers, part dim D_b). The feed-forward width is 4 x D_b (256 for Tiny, as in the paper).
 SIZES: MappingProxyType[str, tuple[int, int]] = MappingProxyType(
@@ -72,9 +80,9 @@ class BackboneConfig:
     #: frames merged into one token for temporal attention (paper's "temporal patching" ablation)
     temporal_patch: int = 1
     #: "identity" (paper) or "random_softmax" (authors' code: random init, row softmax)
-    static_graph_init: str = "identity"
+    static_graph_init: StaticGraphInit = "identity"
     #: "last" (paper: one MoE refines the last layer's output), "every" (code: MoE in each layer), "none"
-    moe_placement: str = "last"
+    moe_placement: MoePlacement = "last"
     num_experts: int = 16
     top_k: int = 2
     #: hidden width of each expert; 0 means ``ff_dim``
@@ -84,7 +92,7 @@ class BackboneConfig:
     #: width of the timestep embedding; 0 means 4 x ``part_dim``
     time_dim: int = 0
     #: "learned" (authors' code; initialised to the sinusoidal table) or fixed "sinusoidal"
-    positional: str = "learned"
+    positional: PositionalEncoding = "learned"
 
     def __post_init__(self) -> None:
         problems = self.problems()
@@ -150,7 +158,7 @@ class BackboneConfig:
 
     # -- construction and serialisation ---------------------------------------------------
     @classmethod
-    def named(cls, size: str, **overrides: Any) -> BackboneConfig:
+    def named(cls, size: SizeName, **overrides: Any) -> BackboneConfig:
         """The paper's size ``size`` (tiny, small, small-deep, medium, large) with optional field overrides."""
         if size not in SIZES:
             raise ConfigError(f"unknown backbone size {size!r}; expected one of {', '.join(SIZES)}")
@@ -195,8 +203,9 @@ class BackboneConfig:
         return cls.from_dict(data, source=source)
 
 
+#: each field's plain type (a Literal field holds a str)
 _FIELD_TYPES: dict[str, type] = {
-    f.name: {"int": int, "float": float, "bool": bool, "str": str}[str(f.type)] for f in fields(BackboneConfig)
+    name: str if get_origin(hint) is Literal else hint for name, hint in get_type_hints(BackboneConfig).items()
 }
 
 

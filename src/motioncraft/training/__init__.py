@@ -15,7 +15,7 @@ _LAZY = {
     "StepProgressBar": "motioncraft.training.progress",
     "NonFiniteLossError": "motioncraft.training.diffusion",
     "cosine_with_warmup": "motioncraft.training.optim",
-    "TextToMotion": "motioncraft.training.text_to_motion",
+    "TextToMotionTraining": "motioncraft.training.text_to_motion",
     "ControlTraining": "motioncraft.training.control",
     "ExportBranch": "motioncraft.training.control",
     "feature_statistics": "motioncraft.training.control",
@@ -29,7 +29,10 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.training.diffusion import NonFiniteLossError  # noqa: F401
     from motioncraft.training.optim import cosine_with_warmup  # noqa: F401
     from motioncraft.training.progress import StepProgressBar  # noqa: F401
-    from motioncraft.training.text_to_motion import TextToMotion  # noqa: F401
+    from motioncraft.training.text_to_motion import TextToMotionTraining  # noqa: F401
 
 
-__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
+# checkpoints trained before the rename record the class as motioncraft.training.TextToMotion (``_class_path``)
+_RENAMED = {"TextToMotion": "TextToMotionTraining"}
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, _RENAMED)

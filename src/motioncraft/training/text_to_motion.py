@@ -11,7 +11,7 @@ from motioncraft.data.datamodule import mix_seeds
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
 from motioncraft.diffusion.losses import value_weights, velocity_loss
 from motioncraft.errors import ConfigError
-from motioncraft.models.config import BackboneConfig
+from motioncraft.models.config import BackboneConfig, SizeName
 from motioncraft.models.text_to_motion import TextToMotionModel
 from motioncraft.motion.layout import FRAME_DIM
 from motioncraft.motion.representation import MotionRepresentation, RootEncoding
@@ -44,7 +44,7 @@ class SeededSteps:
         return super().on_train_batch_start(batch, batch_idx)  # type: ignore[misc]
 
 
-class TextToMotion(SeededSteps, DiffusionTraining):
+class TextToMotionTraining(SeededSteps, DiffusionTraining):
     """x0-prediction diffusion training of :class:`TextToMotionModel` on text–motion pairs.
 
     Every constructor argument is a plain value so recipes set them directly. ``size`` picks a named
@@ -63,7 +63,7 @@ class TextToMotion(SeededSteps, DiffusionTraining):
 
     def __init__(
         self,
-        size: str = "tiny",
+        size: SizeName = "tiny",
         backbone: dict[str, Any] | None = None,
         text_backend: str = "minilm",
         text_width: int = 256,
