@@ -40,9 +40,11 @@ test-e2e: setup
 test-all: setup
 	$(BIN)/python -m pytest -q -m ''
 
-# ruff, then deptry: every third-party import declared in the pyproject of the package that imports it
+# ruff; import-linter: the layer contract of ARCHITECTURE.md (pyproject.toml's [tool.importlinter]); then deptry:
+# every third-party import declared in the pyproject of the package that imports it
 lint: setup
 	$(BIN)/python -m ruff check src tests plugins benchmarks scripts
+	$(BIN)/lint-imports --no-cache --no-logo pyproject.toml
 	$(BIN)/deptry src
 	$(BIN)/deptry --config plugins/motioncraft-speech/pyproject.toml plugins/motioncraft-speech/src
 	$(BIN)/deptry --config plugins/motioncraft-music/pyproject.toml plugins/motioncraft-music/src

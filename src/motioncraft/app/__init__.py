@@ -4,15 +4,23 @@
 Gradio page around it. Importing this package imports neither Gradio nor torch.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 from motioncraft._lazy import lazy_exports
 
-__getattr__, __dir__ = lazy_exports(
-    __name__,
-    {
-        "Request": "motioncraft.app.session",
-        "Result": "motioncraft.app.session",
-        "Studio": "motioncraft.app.session",
-        "build_page": "motioncraft.app.page",
-        "launch": "motioncraft.app.page",
-    },
-)
+_LAZY = {
+    "Request": "motioncraft.app.session",
+    "Result": "motioncraft.app.session",
+    "Studio": "motioncraft.app.session",
+    "build_page": "motioncraft.app.page",
+    "launch": "motioncraft.app.page",
+}
+
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.app.page import build_page, launch  # noqa: F401
+    from motioncraft.app.session import Request, Result, Studio  # noqa: F401
+
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
