@@ -21,10 +21,11 @@ truncated, no samples, NaN/inf samples, shorter than :data:`MIN_SECONDS`, longer
 from __future__ import annotations
 
 import hashlib
+import io
 import math
 import os
 import struct
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO, NamedTuple
@@ -113,7 +114,8 @@ AudioSource = str | os.PathLike[str] | np.ndarray
 
 def audio_info(path: str | os.PathLike[str]) -> AudioInfo:
     """Read only the header of an audio file (for FFmpeg-decoded files ``frames`` is the container's estimate)."""
-    with _open_file_reader(Path(path), None) as reader:
+    reader = _open_file_reader(Path(path), None)
+    with reader:
         return reader.info
 
 
@@ -167,7 +169,7 @@ def iter_audio(
     mono: bool = True,
     max_seconds: float | None = DEFAULT_MAX_SECONDS,
     block_seconds: float = BLOCK_SECONDS,
-) -> Iterator[np.ndarray]:
+) -> Generator[np.ndarray, None, None]:
     """Yield ``source`` as consecutive float32 blocks at ``target_sr`` (arguments as in :func:`load_audio`).
 
     Length limits are checked from the header before anything is yielded (for MP3, whose header only
@@ -466,7 +468,7 @@ class _Refused(InputFileError):
     """libsndfile does not recognise the file (or lacks its encoding): FFmpeg may still read it."""
 
 
-def _open_file_reader(path: Path, sample_rate: int | None) -> _Reader:
+def _open_file_reader(path: Path, sample_rate: int | None) -> _FileReader | _FFmpegReader:
     try:
         return _FileReader(path, sample_rate)
     except _Refused as refused:
@@ -505,7 +507,7 @@ def _array_as_frames(array: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(array, dtype=np.float32)
 
 
-def _open_file(path: Path) -> BinaryIO:
+def _open_file(path: Path) -> io.BufferedReader:
     """Open ``path`` for reading, turning every file-system problem into an InputFileError."""
     if not path.exists():
         raise InputFileError("does not exist", path=path)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 from torch import nn
@@ -18,6 +18,9 @@ from torch import nn
 from motioncraft import __version__
 from motioncraft.checkpoints.files import FolderFormat, read_json_config, read_weights, write_folder
 from motioncraft.errors import ConfigError, InputFileError
+
+if TYPE_CHECKING:
+    from motioncraft.models.text_to_motion import TextToMotionModel
 
 BUNDLE_CONFIG = "config.json"
 BUNDLE_WEIGHTS = "model.safetensors"
@@ -38,7 +41,7 @@ def state_fingerprint(module: nn.Module) -> str:
     return digest.hexdigest()[:16]
 
 
-def save_model(model: nn.Module, out_dir: str | Path, *, extra: dict[str, Any] | None = None, overwrite: bool = False) -> Path:
+def save_model(model: TextToMotionModel, out_dir: str | Path, *, extra: dict[str, Any] | None = None, overwrite: bool = False) -> Path:
     """Write ``model`` (a :class:`~motioncraft.models.text_to_motion.TextToMotionModel`) as a bundle folder."""
     out_dir = Path(out_dir)
     for name in (BUNDLE_CONFIG, BUNDLE_WEIGHTS):
@@ -61,7 +64,7 @@ def read_bundle_config(path: str | Path) -> tuple[Path, dict[str, Any]]:
     return read_json_config(path, MODEL_FOLDER)
 
 
-def load_model(path: str | Path, *, device: str | torch.device = "cpu"):
+def load_model(path: str | Path, *, device: str | torch.device = "cpu") -> TextToMotionModel:
     """Rebuild a trained :class:`TextToMotionModel` from a bundle folder (or its ``config.json``)."""
     from motioncraft.models.text_to_motion import TextToMotionModel
 

@@ -13,11 +13,14 @@ import re
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from motioncraft.cli.errors import PROG
 from motioncraft.cli.parsing import CommandParser
 from motioncraft.errors import ConfigError, OutputExistsError
+
+if TYPE_CHECKING:
+    from rich.progress import Progress
 
 #: output formats and the file each writes
 FORMATS = {"npz": "SMPL-X npz (--npz-convention)", "bvh": "BVH with fingers",
@@ -260,24 +263,23 @@ class _progress:
 
     def __init__(self, enabled: bool):
         self.enabled = enabled
-        self._bar = None
-        self._task = None
+        self._bar: Progress | None = None
 
     def __enter__(self):
         if not self.enabled:
             return None
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-        self._bar = Progress(TextColumn("generating"), BarColumn(), TextColumn("{task.completed}/{task.total} steps"),
-                             TimeRemainingColumn(), transient=True)
-        self._bar.__enter__()
-        self._task = self._bar.add_task("generate", total=None)
+        self._bar = bar = Progress(TextColumn("generating"), BarColumn(),
+                                   TextColumn("{task.completed}/{task.total} steps"), TimeRemainingColumn(), transient=True)
+        bar.__enter__()
+        task = bar.add_task("generate", total=None)
 
         def update(done: int, total: int) -> None:
-            self._bar.update(self._task, completed=done, total=total)
+            bar.update(task, completed=done, total=total)
 
         return update
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, *exc: Any) -> None:
         if self._bar is not None:
             self._bar.__exit__(*exc)

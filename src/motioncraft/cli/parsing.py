@@ -65,7 +65,7 @@ class CommandParser(argparse.ArgumentParser):
         ``--trainer.max_steps``, everything after ``--``).
         """
         known = self._option_string_actions
-        out = []
+        out: list[str] = []
         for i, token in enumerate(args):
             if token == "--":
                 return out + args[i:]

@@ -109,7 +109,7 @@ class MotionDataModule(L.LightningDataModule):
         self.stores: list[MotionStore] = []
         self.stats: Stats | None = None
         self.normalizer: Normalizer | None = None
-        self._datasets: dict[str, Dataset] = {}
+        self._datasets: dict[str, TextMotionWindows | FixedWindows | ConcatDataset] = {}
         self._train_sampler: ResumableShuffle | None = None
 
     def setup(self, stage: str | None = None) -> None:
@@ -158,11 +158,11 @@ class MotionDataModule(L.LightningDataModule):
         weights = np.concatenate(out) if out else np.zeros(0)
         return None if weights.size and np.all(weights == weights[0]) else weights
 
-    def _make(self, split: str) -> Dataset:
-        parts: list[Dataset] = []
+    def _make(self, split: str) -> TextMotionWindows | FixedWindows | ConcatDataset:
+        parts: list[TextMotionWindows | FixedWindows] = []
         for store in self.stores:
             if self.modality is None:
-                ds: Dataset = TextMotionWindows(
+                ds: TextMotionWindows | FixedWindows = TextMotionWindows(
                     store, split, self.min_frames, self.max_frames, normalizer=self.normalizer
                 )
             else:
@@ -188,7 +188,7 @@ class MotionDataModule(L.LightningDataModule):
     # -- loaders ------------------------------------------------------------------------
     def _loader(self, split: str, *, shuffle: bool) -> DataLoader:
         self._require_setup()
-        ds = self._datasets[split]
+        ds: TextMotionWindows | FixedWindows | ConcatDataset | SeededItems = self._datasets[split]
         if split == "train" and len(ds) == 0:
             names = ", ".join(str(d) for d in self.data_dirs)
             raise ConfigError(f"no {self.task} training items in {names} (all sequences too short or lacking features)")
@@ -246,6 +246,8 @@ class ResumableLoader(DataLoader):
     Lightning saves ``state_dict()`` with every checkpoint and hands it back to ``load_state_dict`` before
     iterating again when a run is resumed.
     """
+
+    sampler: ResumableShuffle
 
     def state_dict(self) -> dict[str, int]:
         return {"epoch": self.sampler.epoch, "batches_done": self.sampler.batches_done}

@@ -18,13 +18,16 @@ import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
 from motioncraft.errors import InputFileError
 from motioncraft.io.atomic import atomic_path
 from motioncraft.motion.layout import NEUTRAL_VALUE
+
+if TYPE_CHECKING:
+    import torch
 
 STD_FLOOR = 1e-2
 
@@ -162,7 +165,7 @@ class StatsAccumulator:
         )
 
 
-ArrayT = TypeVar("ArrayT")
+ArrayT = TypeVar("ArrayT", np.ndarray, "torch.Tensor")
 
 
 class Normalizer:
@@ -191,14 +194,14 @@ class Normalizer:
 
     def normalize(self, x: ArrayT, present: ArrayT | None = None) -> ArrayT:
         mean, std = self._like(self.mean, x), self._like(self.std, x)
-        return self._masked((x - mean) / std, present, 0.0)  # type: ignore[operator]
+        return self._masked((x - mean) / std, present, 0.0)
 
     def denormalize(self, z: ArrayT, present: ArrayT | None = None) -> ArrayT:
         mean, std = self._like(self.mean, z), self._like(self.std, z)
-        return self._masked(z * std + mean, present, self.neutral)  # type: ignore[operator]
+        return self._masked(z * std + mean, present, self.neutral)
 
     @staticmethod
-    def _like(values: np.ndarray, x: object) -> object:
+    def _like(values: np.ndarray, x: ArrayT) -> ArrayT:
         if isinstance(x, np.ndarray):
             return values.astype(x.dtype if x.dtype.kind == "f" else np.float32, copy=False)
         import torch
@@ -218,8 +221,8 @@ class Normalizer:
             return np.where(mask, x, np.asarray(fill, dtype=x.dtype))
         import torch
 
-        mask = torch.as_tensor(present, dtype=torch.bool, device=x.device)  # type: ignore[attr-defined]
-        if mask.ndim >= 1 and mask.ndim == x.ndim - 1:  # type: ignore[attr-defined]
+        mask = torch.as_tensor(present, dtype=torch.bool, device=x.device)
+        if mask.ndim >= 1 and mask.ndim == x.ndim - 1:
             mask = mask.unsqueeze(-2)
-        fill_t = torch.full((), fill, dtype=x.dtype, device=x.device)  # type: ignore[attr-defined]
+        fill_t = torch.full((), fill, dtype=x.dtype, device=x.device)
         return torch.where(mask, x, fill_t)

@@ -270,7 +270,7 @@ class DatasetWriter:
                 motion=motion_arr,
                 present=present_arr,
                 record=blob,
-                **{f"feature__{m}": a for m, a in feats.items()},
+                **{f"feature__{m}": a for m, a in feats.items()},  # type: ignore[arg-type]  # numpy's stub: **kwds beside allow_pickle: bool
             )
         for m, a in feats.items():
             self._feature_dims.setdefault(m, int(a.shape[1]))

@@ -209,4 +209,4 @@ def _structurally_zero(contributions: list[tuple[float, Weight]]) -> bool:
     """True when the coefficient is 0 whatever ``t`` (constant weights summing to 0): skip that pass."""
     if any(callable(w) for _, w in contributions):
         return False
-    return sum(sign * float(w) for sign, w in contributions) == 0.0
+    return sum(sign * float(w) for sign, w in contributions if not callable(w)) == 0.0

@@ -182,6 +182,9 @@ class TextMotionEvaluator(nn.Module):
     :meth:`encode_raw_motion` normalises raw SMPL-X values with the evaluator's own statistics first.
     """
 
+    mean: Tensor
+    std: Tensor
+
     def __init__(
         self,
         text_backend: TextBackend | str | Mapping[str, Any] = "minilm",

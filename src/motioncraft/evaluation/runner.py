@@ -298,8 +298,8 @@ class PipelineGenerator:
 
         lengths = [int(n) for n in batch["num_frames"]]
         captions = [c if c and c.strip() else None for c in batch["caption"]]
-        options = {"steps": self.steps, "sampler": self.sampler, "guidance": self.guidance, "precision": self.precision,
-                   "guidance_form": self.guidance_form}
+        options: dict[str, Any] = {"steps": self.steps, "sampler": self.sampler, "guidance": self.guidance,
+                                   "precision": self.precision, "guidance_form": self.guidance_form}
         if self.text_only or not batch["cond"]:
             motions = self.pipeline.generate_batch(captions, seconds=[n / FPS for n in lengths], seed=seed, **options)
             return [m.data for m in motions]
@@ -311,7 +311,7 @@ class PipelineGenerator:
                 for m, feats in batch["cond"].items()
             }
             motion = self.pipeline.generate(
-                text=captions[i], seconds=n / FPS, seed=int(item_seeds[i]), **conds, **options
+                text=captions[i], seconds=n / FPS, seed=int(item_seeds[i]), conditions=conds, **options
             )
             out.append(motion.data)
         return out
@@ -330,7 +330,7 @@ def _test_windows(store: MotionStore, settings: EvalSettings) -> tuple[Any, list
 
     spec = settings.spec
     if spec.modality is None:
-        windows = TextMotionWindows(
+        windows: TextMotionWindows | FixedWindows = TextMotionWindows(
             store, settings.split, settings.min_frames, settings.max_frames, train=False, normalize=False
         )
         keep = [i for i, s in enumerate(windows.sequences) if s.captions]
@@ -457,6 +457,7 @@ class _PairedScores:
             from motioncraft.skeleton import motion_forward_kinematics
 
             m = self.spec.modality
+            assert m is not None  # beat_align is a metric of the tasks with a condition modality only
             beats = BEAT_SOURCES[m](batch["cond"][m], batch["cond_mask"][m], motion.shape[1]) & frame_mask
             positions = motion_forward_kinematics(motion.double(), betas_from_motion=False).positions
             self.beats.update(positions, beats, frame_mask)

@@ -24,7 +24,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any
+from typing import Any, cast
 
 import torch
 from torch import Tensor
@@ -165,7 +165,10 @@ class SanityScores:
         self.travel = RootTravel()
         self.ids: list[str] = []
         # the real speeds enter every ratio: a generated pass starts from a copy of the real pass's state
-        self.energy = MotionEnergyRatio(fps=fps) if reference is None else reference.energy.clone()
+        # Metric.clone() is typed to return a Metric; it is a deepcopy of the MotionEnergyRatio
+        self.energy: MotionEnergyRatio = (
+            MotionEnergyRatio(fps=fps) if reference is None else cast(MotionEnergyRatio, reference.energy.clone())
+        )
 
     @property
     def real(self) -> bool:

@@ -22,10 +22,11 @@ from __future__ import annotations
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import lightning as L
 import torch
+from lightning.fabric.utilities.data import AttributeDict
 from lightning.pytorch.utilities import rank_zero_info, rank_zero_only
 from torch import Tensor
 from torch.nn import functional as F
@@ -104,7 +105,7 @@ def retrieval_losses(
     latent = F.smooth_l1_loss(t_z, m_z)
     contrastive = info_nce(t_z, m_z, sentence, temperature, threshold_selfsim)
     terms = {"recons": recons, "kl": kl, "latent": latent, "contrastive": contrastive}
-    loss = sum(weights[k] * v for k, v in terms.items())
+    loss = cast(Tensor, sum(weights[k] * v for k, v in terms.items()))  # a sum of tensors (terms is not empty)
     return {"loss": loss, **terms, "text_latent": t_mu, "motion_latent": m_mu}
 
 
@@ -121,6 +122,11 @@ class EvaluatorModule(L.LightningModule):
     with fewer than 32 validation pairs R-Precision is skipped with a warning and logged as NaN (a checkpoint
     monitoring ``val/top3`` then ranks such a validation last instead of failing).
     """
+
+    if TYPE_CHECKING:
+        # save_hyperparameters() in __init__ stores them as an AttributeDict; Lightning types the property wider
+        @property
+        def hparams(self) -> AttributeDict: ...
 
     def __init__(
         self,
@@ -279,7 +285,7 @@ class ExportEvaluator(L.Callback):
         model = getattr(pl_module, "model", None)
         if not isinstance(model, TextMotionEvaluator):
             return
-        extra = {"training": {"global_step": int(trainer.global_step), "epoch": int(trainer.current_epoch)}}
+        extra: dict[str, Any] = {"training": {"global_step": int(trainer.global_step), "epoch": int(trainer.current_epoch)}}
         datamodule = getattr(trainer, "datamodule", None)
         if datamodule is not None and getattr(datamodule, "data_dirs", None):
             extra["training"]["data"] = [str(d) for d in datamodule.data_dirs]

@@ -148,8 +148,7 @@ class BvhMotion:
 def smplx_bvh_skeleton(betas: torch.Tensor | None = None, *, unit: str = "m") -> BvhSkeleton:
     """The 55-joint SMPL-X BVH hierarchy for body shape ``betas`` ``(B,)`` (neutral if None), in ``unit``."""
     scale = _unit_scale(unit)
-    rest = rest_joints(None if betas is None else betas.detach().to("cpu", torch.float64), dtype=torch.float64)
-    rest = rest.numpy()
+    rest = rest_joints(None if betas is None else betas.detach().to("cpu", torch.float64), dtype=torch.float64).numpy()
     parents = np.asarray(PARENTS)
     offsets = rest - np.where(parents[:, None] >= 0, rest[np.maximum(parents, 0)], 0.0)
     leaves = sorted(set(range(len(PARENTS))) - set(PARENTS))

@@ -311,8 +311,8 @@ def _read_document(document: Any, gl: Any) -> GltfMotion:
                 parents[position[child]] = i
     animation = document.animations[0]
     times = None
-    rot = {}
-    trans = {}
+    rot: dict[int, np.ndarray] = {}
+    trans: dict[int, np.ndarray] = {}
     for channel in animation.channels:
         sampler = animation.samplers[channel.sampler]
         node = channel.target.node

@@ -23,7 +23,7 @@ import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import Any, cast
 
 import torch
 from torch import Tensor
@@ -36,13 +36,13 @@ from motioncraft.diffusion.guidance import (
     guidance_terms,
     motioncraft_guidance_schedule,
 )
-from motioncraft.diffusion.sampling import PinnedDenoiser
+from motioncraft.diffusion.sampling import Denoiser, PinnedDenoiser
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.conditions import AudioInput, Condition, load_condition
 from motioncraft.generation.timeline import Segment, build_timeline, frame_spans
 from motioncraft.generation.windows import Window, plan_windows
 from motioncraft.motion.layout import FPS, FRAME_DIM
-from motioncraft.motion.motion import Motion
+from motioncraft.motion.motion import MetaValue, Motion
 from motioncraft.motion.representation import Anchor
 
 #: motion length for text alone when ``seconds`` is not given (HumanML3D clips average ~7 s)
@@ -156,8 +156,8 @@ class MotionCraft:
         ``precision="bf16"`` runs the denoiser under bfloat16 autocast (faster on GPUs and CPUs with bf16
         units; slower on CPUs without them).
         """
-        texts = [text] if isinstance(text, str) or text is None else list(text)
-        given = {"speech": speech, "music": music}
+        texts: list[str | None] = [text] if isinstance(text, str) or text is None else list(text)
+        given: dict[str, AudioInput | Condition | None] = {"speech": speech, "music": music}
         for name, value in (conditions or {}).items():
             if given.get(name) is not None:
                 raise ConfigError(f"{name} is given twice (as {name}= and in conditions=)")
@@ -175,7 +175,7 @@ class MotionCraft:
 
     def generate_batch(
         self,
-        prompts: Sequence[str],
+        prompts: Sequence[str | None],
         *,
         seconds: float | Sequence[float] = DEFAULT_TEXT_SECONDS,
         seed: int = 0,
@@ -358,13 +358,16 @@ class MotionCraft:
         text = self.model.encode_text(captions) if has_text else None
         conditioned = self.controlled.guided(text, conds, frame_mask, scales)
         names = (["text"] if has_text else []) + list(conds)  # nested guidance builds on the text
+        denoiser: Callable[[Tensor, Tensor], Tensor]
         if names:
             denoiser = ClassifierFreeGuidance(conditioned, guidance_terms(self._guidance(guidance, names), guidance_form))
         else:
-            def denoiser(x_t: Tensor, t: Tensor) -> Tensor:
+            def unguided(x_t: Tensor, t: Tensor) -> Tensor:
                 return conditioned(x_t, t, {})
-        # values the training data never had: neutral (0 in the model's space) at every step
-        return PinnedDenoiser(denoiser, ~self.model.present)
+            denoiser = unguided
+        # values the training data never had: neutral (0 in the model's space) at every step; the samplers get
+        # no model_kwargs here, so a denoiser of (x_t, t) alone serves
+        return PinnedDenoiser(cast(Denoiser, denoiser), ~self.model.present)
 
     def _to_motion(self, x: Tensor, timeline: list[Segment], conditions: dict[str, Condition], *, seed: int,
                    steps: int, sampler: str, precision: str = "fp32", index: int = 0,
@@ -378,7 +381,7 @@ class MotionCraft:
             "conditions": {m: c.source for m, c in conditions.items()},
             **self.sources,
         }
-        meta = {"source": "motioncraft.generate", "seed": int(seed), "steps": int(steps), "sampler": sampler,
+        meta: dict[str, MetaValue] = {"source": "motioncraft.generate", "seed": int(seed), "steps": int(steps), "sampler": sampler,
                 "precision": precision, "guidance_form": guidance_form, "batch_index": int(index),
                 "generation": json.dumps(provenance, sort_keys=True)}
         motion = Motion(data=data.contiguous(), fps=FPS, present=self.model.present.cpu().clone(), meta=meta)

@@ -8,7 +8,7 @@ residual per block that is added to that block's input (DESIGN.md §5).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TextIO
+from typing import Any, TextIO
 
 import torch
 from torch import Tensor, nn
@@ -119,10 +119,11 @@ class MotionCraftBackbone(nn.Module):
         if len(residuals) > len(self.blocks):
             raise ValueError(f"got {len(residuals)} block residuals for {len(self.blocks)} blocks")
         for i, block in enumerate(self.blocks):
-            if i < len(residuals) and residuals[i] is not None:
-                if residuals[i].shape != h.shape:
-                    raise ValueError(f"block_residuals[{i}] must be {tuple(h.shape)}, got {tuple(residuals[i].shape)}")
-                h = h + residuals[i]
+            residual = residuals[i] if i < len(residuals) else None
+            if residual is not None:
+                if residual.shape != h.shape:
+                    raise ValueError(f"block_residuals[{i}] must be {tuple(h.shape)}, got {tuple(residual.shape)}")
+                h = h + residual
             h = block(h, t_emb, context, frame_mask)
         return self.decode(h, frame_mask)
 
@@ -150,7 +151,7 @@ def count_parameters(model: nn.Module, trainable_only: bool = False) -> int:
     return sum(p.numel() for p in model.parameters() if p.requires_grad or not trainable_only)
 
 
-def parameter_table(**overrides: object) -> list[dict[str, object]]:
+def parameter_table(**overrides: object) -> list[dict[str, Any]]:
     """Our parameter counts for every named size beside the paper's (which include the text stack)."""
     text_stack = clip_text_stack_parameters()
     rows = []

@@ -40,12 +40,13 @@ import math
 import warnings
 from collections.abc import Callable, Iterable, Mapping
 from types import MappingProxyType
-from typing import Any
+from typing import Any, cast
 
 import torch
 from torch import Tensor, nn
 
 from motioncraft.errors import ConfigError
+from motioncraft.models.backbone import MotionCraftBackbone
 from motioncraft.models.mc_attn import TextContext
 from motioncraft.models.moe import MixtureOfExperts
 from motioncraft.motion.layout import FPS, NUM_PARTS
@@ -147,7 +148,7 @@ class ControlBranch(nn.Module):
             raise ConfigError(f"bridge must be one of {', '.join(BRIDGES)}, got {bridge!r}")
         if not feature_rate > 0 or not motion_fps > 0:
             raise ConfigError(f"feature_rate and motion_fps must be positive, got {feature_rate} and {motion_fps}")
-        self.encoder = encoder
+        self.encoder: Any = encoder  # an nn.Module; plugins' encoders add set_feature_stats(), which stage 2 calls
         self.cond_proj = zero_linear(cond_dim, NUM_PARTS * part_dim)
         self.bridge = bridge
         self.zero_projs = nn.ModuleList(BRIDGES[bridge](part_dim) for _ in self.blocks)
@@ -163,7 +164,7 @@ class ControlBranch(nn.Module):
     @classmethod
     def from_backbone(
         cls,
-        backbone: nn.Module,
+        backbone: MotionCraftBackbone,
         encoder: nn.Module,
         num_blocks: int | None = None,
         cond_dim: int | None = None,
@@ -199,7 +200,7 @@ class ControlBranch(nn.Module):
     @classmethod
     def for_modality(
         cls,
-        backbone: nn.Module,
+        backbone: MotionCraftBackbone,
         spec: Any,
         num_blocks: int | None = None,
         cond_dim: int | None = None,
@@ -389,7 +390,7 @@ class MultiControlBranch(nn.Module):
         active = dict(active or {})
         self.check_names(conds, scales)
         total: list[Tensor | None] = []
-        for name, branch in self.branches.items():
+        for name, branch in cast(Mapping[str, ControlBranch], self.branches).items():
             if name not in conds:
                 continue
             s = float(scales.get(name, branch.scale))

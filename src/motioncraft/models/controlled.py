@@ -13,6 +13,7 @@ residual is dropped, so text, speech and music each get their own guidance weigh
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import cast
 
 import torch
 from torch import Tensor, nn
@@ -60,7 +61,7 @@ class ControlledModel(nn.Module):
         """Detach and return the branch ``name``."""
         if name not in self.control.branches:
             raise ConfigError(f"no control branch {name!r} (attached: {', '.join(self.control.branches) or 'none'})")
-        branch = self.control.branches[name]
+        branch = cast(ControlBranch, self.control.branches[name])  # add_branch admits no other
         del self.control.branches[name]
         return branch
 

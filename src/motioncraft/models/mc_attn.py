@@ -97,14 +97,14 @@ class TemporalAttention(nn.Module):
             h, key_mask = _merge_frames(h, frame_mask, p)
         fp = h.shape[1]
         qkv = self.qkv(h)  # (B, Fp, N, 3D)
-        use_text = self.text_kv is not None and text is not None
-        length = text.tokens.shape[1] if use_text else 0
+        text_kv = self.text_kv if text is not None else None
+        length = text.tokens.shape[1] if text_kv is not None and text is not None else 0
         # keys/values of one part: its Fp motion tokens followed by the L text tokens, written once
         # into a (B, N, Fp + L, 2D) buffer whose layout SDPA reads in place (no cat, no permute copies)
         kv = qkv.new_empty(b, n, fp + length, 2 * d)
         kv[:, :, :fp] = qkv[..., d:].transpose(1, 2)
-        if use_text:
-            kv[:, :, fp:] = self.text_kv(text.tokens)[:, None]
+        if text_kv is not None and text is not None:
+            kv[:, :, fp:] = text_kv(text.tokens)[:, None]
             if key_mask is not None or text.mask is not None:
                 motion_keys = key_mask if key_mask is not None else h.new_ones(b, fp, dtype=torch.bool)
                 text_keys = text.mask if text.mask is not None else h.new_ones(b, length, dtype=torch.bool)

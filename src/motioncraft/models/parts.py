@@ -32,6 +32,9 @@ def _uniform_(tensor: Tensor, bound: Tensor | float) -> None:
 
 
 class _PackedParts(nn.Module):
+    row_dim: Tensor
+    row_part: Tensor
+
     def __init__(self, parts: Sequence[BodyPart]):
         super().__init__()
         self.parts = tuple(parts)
@@ -92,6 +95,8 @@ class PartDecoder(_PackedParts):
     Part ``i`` decodes ``PARTS[i].dims``; a frame value decoded by several parts (its own part and
     ``global``) is their average.
     """
+
+    row_scale: Tensor
 
     def __init__(self, part_dim: int, parts: Sequence[BodyPart] = PARTS):
         super().__init__(parts)

@@ -28,6 +28,10 @@ class TextToMotionModel(nn.Module):
     part alone. The statistics are buffers, so they travel with the weights.
     """
 
+    mean: Tensor
+    std: Tensor
+    present: Tensor
+
     def __init__(
         self,
         backbone: BackboneConfig,

@@ -8,6 +8,7 @@ zero-initialised linear layer, so every residual branch starts switched off.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import torch
 from torch import Tensor, nn
@@ -36,7 +37,7 @@ class TimestepEmbedder(nn.Module):
         self.mlp = nn.Sequential(nn.Linear(freq_dim, time_dim), nn.SiLU(), nn.Linear(time_dim, time_dim))
 
     def forward(self, t: Tensor) -> Tensor:
-        weight = self.mlp[0].weight
+        weight = cast(nn.Linear, self.mlp[0]).weight
         return self.mlp(sinusoidal_embedding(t, self.freq_dim).to(weight.dtype))
 
 

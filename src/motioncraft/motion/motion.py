@@ -144,6 +144,7 @@ class Motion:
     def is_present(self, name: str) -> bool:
         """Whether every value of slot or body part ``name`` is real data."""
         dims = layout.SLICES[name] if name in layout.SLICES else list(layout.part(name).dims)
+        assert self.present is not None  # __post_init__ turns None into the all-present mask
         return bool(self.present[dims].all())
 
     @property
@@ -169,6 +170,7 @@ class Motion:
 
     # ----------------------------------------------------------------- transforms
     def _replace(self, data: torch.Tensor, fps: float | None = None) -> Motion:
+        assert self.present is not None  # __post_init__ turns None into the all-present mask
         return Motion(data, self.fps if fps is None else fps, self.present.clone(), dict(self.meta))
 
     def resample(self, fps: float) -> Motion:
@@ -196,6 +198,7 @@ class Motion:
 
     def to(self, device: torch.device | str) -> Motion:
         """The same motion with ``data`` and ``present`` on ``device``."""
+        assert self.present is not None  # __post_init__ turns None into the all-present mask
         return Motion(self.data.to(device), self.fps, self.present.to(device), dict(self.meta))
 
     def clone(self) -> Motion:
@@ -207,6 +210,7 @@ class Motion:
         Absent values are fill, not data; files are written from this form so that whatever a producer left
         there (e.g. a network's prediction for values its training data never had) never reaches them.
         """
+        assert self.present is not None  # __post_init__ turns None into the all-present mask
         data = self.data.masked_fill(~self.present, layout.NEUTRAL_VALUE)
         return self._replace(data)
 

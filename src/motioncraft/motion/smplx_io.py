@@ -142,7 +142,8 @@ def save_motion(
     arrays = _WRITERS[convention](motion.neutralized())  # absent values are written as the neutral 0
     path = Path(path)
     with atomic_path(path, overwrite=overwrite) as tmp, open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **arrays)
+        # numpy's stub types **kwds beside allow_pickle: bool, so it cannot take a dict of arrays
+        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
     return path
 
 
@@ -403,7 +404,8 @@ def _smplx_poses(data: np.ndarray) -> np.ndarray:
     return poses
 
 
-def _common_arrays(motion: Motion, data: np.ndarray) -> dict[str, np.ndarray]:
+def _common_arrays(motion: Motion, data: np.ndarray) -> dict[str, np.ndarray | np.generic]:
+    assert motion.present is not None  # Motion.__post_init__ turns None into the all-present mask
     return {
         "trans": data[:, layout.SLICES["trans"]].astype(np.float64),
         "gender": np.str_(str(motion.meta.get("gender", "neutral"))),
@@ -415,13 +417,13 @@ def _mean_betas(motion: Motion) -> np.ndarray:
     return _slot(motion, "betas").astype(np.float64).mean(axis=0)
 
 
-def _amass_arrays(motion: Motion) -> dict[str, np.ndarray]:
+def _amass_arrays(motion: Motion) -> dict[str, np.ndarray | np.generic]:
     # Z-up, in float64; the pelvis the root turns about is that of the betas the file stores (their mean),
     # so that reading the file back turns it about the same point
     data = motion.data.detach().cpu().to(torch.float64).clone()
     data[:, layout.SLICES["betas"]] = torch.from_numpy(_mean_betas(motion))
-    data = rotate_world(data, Y_UP_TO_Z_UP).numpy()
-    poses = _smplx_poses(data)
+    z_up = rotate_world(data, Y_UP_TO_Z_UP).numpy()
+    poses = _smplx_poses(z_up)
     return {
         "poses": poses,
         "root_orient": poses[:, 0:3],
@@ -433,11 +435,11 @@ def _amass_arrays(motion: Motion) -> dict[str, np.ndarray]:
         "num_betas": np.int64(layout.NUM_BETAS),
         "mocap_frame_rate": np.float64(motion.fps),
         "surface_model_type": np.str_("smplx"),
-        **_common_arrays(motion, data),
+        **_common_arrays(motion, z_up),
     }
 
 
-def _beat2_arrays(motion: Motion) -> dict[str, np.ndarray]:
+def _beat2_arrays(motion: Motion) -> dict[str, np.ndarray | np.generic]:
     data = motion.data.detach().cpu().numpy()
     betas = np.zeros(BEAT2_NUM_BETAS, dtype=np.float32)
     betas[: layout.NUM_BETAS] = _mean_betas(motion)
@@ -454,7 +456,8 @@ def _beat2_arrays(motion: Motion) -> dict[str, np.ndarray]:
     }
 
 
-def _mc_arrays(motion: Motion) -> dict[str, np.ndarray]:
+def _mc_arrays(motion: Motion) -> dict[str, np.ndarray | np.generic]:
+    assert motion.present is not None  # Motion.__post_init__ turns None into the all-present mask
     return {
         "motion": motion.data.detach().cpu().numpy(),
         "fps": np.float64(motion.fps),
@@ -465,7 +468,7 @@ def _mc_arrays(motion: Motion) -> dict[str, np.ndarray]:
     }
 
 
-_WRITERS: Mapping[str, Callable[[Motion], dict[str, np.ndarray]]] = {
+_WRITERS: Mapping[str, Callable[[Motion], dict[str, np.ndarray | np.generic]]] = {
     "mc": _mc_arrays,
     "amass": _amass_arrays,
     "beat2": _beat2_arrays,

@@ -59,4 +59,5 @@ def y_up_to_z_up(motion: Motion) -> Motion:
 
 
 def _turned(motion: Motion, rotation: tuple) -> Motion:
+    assert motion.present is not None  # Motion.__post_init__ turns None into the all-present mask
     return Motion(rotate_world(motion.data, rotation), motion.fps, motion.present.clone(), dict(motion.meta))

@@ -49,6 +49,9 @@ class TemporalConvEncoder(nn.Module):
         dropout: dropout inside each residual block.
     """
 
+    feature_mean: torch.Tensor
+    feature_std: torch.Tensor
+
     def __init__(
         self,
         feature_dim: int,

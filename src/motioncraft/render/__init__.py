@@ -56,7 +56,8 @@ MAX_SECONDS = 15 * 60.0
 
 
 class Renderer(Protocol):
-    num_frames: int
+    @property
+    def num_frames(self) -> int: ...
 
     def frames(self) -> Iterator[np.ndarray]: ...
 

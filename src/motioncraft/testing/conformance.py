@@ -125,7 +125,7 @@ def check_encoder(
         encoder = spec.load_encoder_class()(**args, motion_fps=float(FPS), **dict(encoder_options or {}))
         encoder.eval()
         name = spec.encoder_ref
-        stats = getattr(encoder, "set_feature_stats", None)
+        stats: Any = getattr(encoder, "set_feature_stats", None)  # _require checks that it is callable
         _require(spec, callable(stats), f"{name} has no set_feature_stats(mean, std); stage-2 training calls it")
         stats(torch.zeros(spec.feature_dim), torch.ones(spec.feature_dim))
         declared = getattr(encoder, "out_dim", out_dim)

@@ -8,7 +8,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 if TYPE_CHECKING:  # pragma: no cover
     from torch import nn
@@ -16,6 +16,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.models.text_to_motion import TextToMotionModel
 
 __all__ = ["TINY_BACKBONE", "TINY_ENCODER", "TINY_TEXT", "randomize", "tiny_base_model"]
+
+ModuleT = TypeVar("ModuleT", bound="nn.Module")
 
 #: backbone overrides of the ``tiny`` size: 2 blocks of 12 × 16, no MoE, windows up to 64 frames
 TINY_BACKBONE: Mapping[str, Any] = {
@@ -39,7 +41,7 @@ TINY_TEXT: Mapping[str, Any] = {
 TINY_ENCODER: Mapping[str, Any] = {"hidden_dim": 16, "num_layers": 1, "groups": 4, "dropout": 0.0}
 
 
-def randomize(module: nn.Module, seed: int = 0, std: float = 0.2) -> nn.Module:
+def randomize(module: ModuleT, seed: int = 0, std: float = 0.2) -> ModuleT:
     """Give the all-zero parameters (zero-initialised projections) random values, as after training."""
     import torch
 

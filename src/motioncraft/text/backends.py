@@ -63,7 +63,8 @@ class TextBackend(nn.Module):
         self.model = model
         self.tokenizer = tokenizer
         self.max_length = int(max_length)
-        self.dim = int(model.config.hidden_size)
+        hf_config: Any = model.config  # the Hugging Face model's config
+        self.dim = int(hf_config.hidden_size)
         self.requires_grad_(False)
         self.eval()
         # frozen weights never enter a checkpoint; loading one fills them in from the live module
@@ -99,7 +100,7 @@ class TextBackend(nn.Module):
     def forward(self, captions: str | Captions) -> tuple[Tensor, Tensor]:
         captions = check_captions(captions)
         present = [i for i, c in enumerate(captions) if c is not None]
-        texts = [captions[i] for i in present]
+        texts = [c for c in captions if c is not None]  # the captions at `present`
         if not texts:
             states = torch.zeros(len(captions), 1, self.dim, device=self.device)
             return states, torch.zeros(len(captions), 1, dtype=torch.bool, device=self.device)
@@ -270,6 +271,6 @@ def _drop_own_keys(module: nn.Module, state_dict: dict[str, Any], prefix: str, l
         del state_dict[key]
 
 
-def _supply_own_keys(module: nn.Module, state_dict: dict[str, Any], prefix: str, *args: Any) -> None:
+def _supply_own_keys(module: TextBackend, state_dict: dict[str, Any], prefix: str, *args: Any) -> None:
     for key, value in module.model.state_dict(keep_vars=True).items():
         state_dict.setdefault(f"{prefix}model.{key}", value.detach())

@@ -33,7 +33,7 @@ class ExportModel(L.Callback):
         diffusion = getattr(pl_module, "diffusion", None)
         if diffusion is not None:
             h = pl_module.hparams
-            extra["diffusion"] = {"num_steps": int(h.diffusion_steps), "beta_start": float(h.beta_start), "beta_end": float(h.beta_end)}
+            extra["diffusion"] = {"num_steps": int(h["diffusion_steps"]), "beta_start": float(h["beta_start"]), "beta_end": float(h["beta_end"])}
         datamodule = getattr(trainer, "datamodule", None)
         if datamodule is not None and getattr(datamodule, "data_dirs", None):
             extra["training"]["data"] = [str(d) for d in datamodule.data_dirs]

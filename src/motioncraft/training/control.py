@@ -40,7 +40,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import lightning as L
 import numpy as np
@@ -114,6 +114,9 @@ class ControlTraining(SeededSteps, DiffusionTraining):
             default: without it a branch adds per-frame motion the x0 MSE barely prices.
     """
 
+    data_mean: Tensor
+    data_std: Tensor
+
     def __init__(
         self,
         backbone: str,
@@ -185,7 +188,7 @@ class ControlTraining(SeededSteps, DiffusionTraining):
     # -- what trains -------------------------------------------------------------------
     @property
     def branch(self) -> ControlBranch:
-        return self.model.branches[self.hparams.modality]
+        return cast(ControlBranch, self.model.branches[self.hparams.modality])  # add_branch admits no other
 
     def _local_parts(self, unfreeze: str, given: Sequence[str] | None) -> tuple[str, ...]:
         if unfreeze != "local_parts":
@@ -256,8 +259,8 @@ class ControlTraining(SeededSteps, DiffusionTraining):
             self.data_mean.copy_(mean)
             self.data_std.copy_(std)
         if stage == "fit" and not self._feature_stats_installed and getattr(datamodule, "stores", None):
-            mean, std = feature_statistics(datamodule.stores, self.hparams.modality)
-            self.branch.encoder.set_feature_stats(torch.as_tensor(mean), torch.as_tensor(std))
+            feature_mean, feature_std = feature_statistics(datamodule.stores, self.hparams.modality)
+            self.branch.encoder.set_feature_stats(torch.as_tensor(feature_mean), torch.as_tensor(feature_std))
             self._feature_stats_installed = True
 
     def _check_window(self, datamodule: Any) -> None:
@@ -417,7 +420,7 @@ class ExportBranch(L.Callback):
         if not isinstance(pl_module, ControlTraining):
             return
         branch_dir, model_dir = self.targets(trainer)
-        extra = {"run": {"global_step": int(trainer.global_step), "epoch": int(trainer.current_epoch)}}
+        extra: dict[str, Any] = {"run": {"global_step": int(trainer.global_step), "epoch": int(trainer.current_epoch)}}
         datamodule = getattr(trainer, "datamodule", None)
         if datamodule is not None and getattr(datamodule, "data_dirs", None):
             extra["run"]["data"] = [str(d) for d in datamodule.data_dirs]
@@ -439,7 +442,8 @@ def stage1_schedule(
 ) -> dict[str, Any]:
     """The noise schedule for stage 2: the bundle's recorded one, with explicit values checked against it."""
     folder, config = read_bundle_config(backbone)
-    recorded = config.get("diffusion") if isinstance(config.get("diffusion"), dict) else {}
+    recorded = config.get("diffusion")
+    recorded = recorded if isinstance(recorded, dict) else {}
     given = {"num_steps": num_steps, "beta_start": beta_start, "beta_end": beta_end}
     out = {}
     for key, default in DEFAULT_SCHEDULE.items():

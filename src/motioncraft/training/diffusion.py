@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import lightning as L
 import torch
+from lightning.fabric.utilities.data import AttributeDict
+from lightning.pytorch.utilities.types import OptimizerLRSchedulerConfig
 from torch import Tensor
 
 from motioncraft.errors import MotionCraftError
@@ -32,6 +34,12 @@ class DiffusionTraining(L.LightningModule):
     Training stops with :class:`NonFiniteLossError` on a NaN/inf loss; validation and test draw fixed noise
     per batch.
     """
+
+    if TYPE_CHECKING:
+        # save_hyperparameters() in every subclass's __init__ stores them as an AttributeDict; Lightning's
+        # property is typed wider (any MutableMapping), which would hide the attribute access
+        @property
+        def hparams(self) -> AttributeDict: ...
 
     def diffusion_loss(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> dict[str, Tensor]:
         raise NotImplementedError(f"{type(self).__name__} must define diffusion_loss()")
@@ -68,7 +76,7 @@ class DiffusionTraining(L.LightningModule):
     def test_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
         return self._eval_step(batch, batch_idx, "test")
 
-    def configure_optimizers(self) -> dict[str, Any]:
+    def configure_optimizers(self) -> OptimizerLRSchedulerConfig:
         hp = self.hparams
         total = self.trainer.estimated_stepping_batches
         return adam_with_cosine(self, hp.lr, hp.min_lr, hp.weight_decay, hp.warmup_steps, total)

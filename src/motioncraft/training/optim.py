@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
 
 import torch
+from lightning.pytorch.utilities.types import OptimizerLRSchedulerConfig
 from torch import nn
 
 
@@ -25,7 +25,7 @@ def cosine_with_warmup(total_steps: int, warmup_steps: int, final_ratio: float) 
 
 def adam_with_cosine(
     module: nn.Module, lr: float, min_lr: float, weight_decay: float, warmup_steps: int, total_steps: int | float
-) -> dict[str, Any]:
+) -> OptimizerLRSchedulerConfig:
     """Lightning's ``configure_optimizers`` answer: Adam over ``module``'s trainable parameters, its learning rate
     warmed up over ``warmup_steps`` and decayed from ``lr`` to ``min_lr`` by ``total_steps`` (at least 1)."""
     params = [p for p in module.parameters() if p.requires_grad]

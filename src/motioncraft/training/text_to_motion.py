@@ -61,6 +61,10 @@ class TextToMotion(SeededSteps, DiffusionTraining):
     CLIP weights in a local folder instead of the Hugging Face cache.
     """
 
+    loss_weights: Tensor
+    data_mean: Tensor
+    data_std: Tensor
+
     def __init__(
         self,
         size: str = "tiny",
@@ -104,7 +108,7 @@ class TextToMotion(SeededSteps, DiffusionTraining):
             "ff_dim": text_ff_dim,
         }
         representation = MotionRepresentation(canonical=canonical_windows, root=root_encoding)
-        schedule = {"num_steps": diffusion_steps, "beta_start": beta_start, "beta_end": beta_end}
+        schedule: dict[str, Any] = {"num_steps": diffusion_steps, "beta_start": beta_start, "beta_end": beta_end}
         self.model = TextToMotionModel(config, text, representation)
         self.diffusion = GaussianDiffusion(**schedule)
         weights = value_weights(loss_weights)
@@ -118,7 +122,7 @@ class TextToMotion(SeededSteps, DiffusionTraining):
     def setup(self, stage: str) -> None:
         datamodule = getattr(self.trainer, "datamodule", None) if self._trainer is not None else None
         stats = getattr(datamodule, "stats", None)
-        if stats is None:
+        if datamodule is None or stats is None:
             return
         self.data_mean.copy_(torch.as_tensor(stats.mean))
         self.data_std.copy_(torch.as_tensor(stats.std))

@@ -154,6 +154,7 @@ def convert(
         tolerance_s=tolerance_s,
     )
     data = motion.data[: align.motion_frames].numpy().copy()
+    assert motion.present is not None  # Motion.__post_init__ turns None into the all-present mask
     present = motion.present.numpy().copy()
     betas = data[0, SLICES["betas"]].astype(float)
     if not keep_betas:

@@ -61,7 +61,7 @@ from motioncraft.data.converters.smplh import SMPLH_NUM_JOINTS, smplh_to_mcbench
 from motioncraft.data.progress import progress_iter
 from motioncraft.data.store import SPLITS, DatasetWriter
 from motioncraft.errors import ConfigError, InputFileError
-from motioncraft.geometry.rotations import rot6d_to_axis_angle
+from motioncraft.geometry.rotations import Rot6D, rot6d_to_axis_angle
 from motioncraft.motion.layout import FPS, SLICES
 from motioncraft.plugins.spec import ModalitySpec
 from motioncraft.skeleton.contact import floor_height
@@ -74,7 +74,7 @@ LICENCE = "FineDance: see FineDance terms (Li et al., ICCV 2023; https://github.
 MODALITY = "music"
 MOTION_DIR, AUDIO_DIR, LABEL_DIR = "motion", "music_wav", "label_json"
 MOTION_WIDTH = 3 + SMPLH_NUM_JOINTS * 6
-ROT6D_CONVENTION = "rows"
+ROT6D_CONVENTION: Rot6D = "rows"
 CAPTION = "A dancer is performing a {genre} dance in the {style} style to the rhythm of the {song} song."
 #: FineDance@Genre test songs (FineDance's list of 20 less the ignored 120 and 130).
 CROSS_GENRE_TEST: tuple[str, ...] = (

@@ -86,6 +86,7 @@ def _read_npz(path: Path) -> Motion:
     with np.load(path, allow_pickle=False) as npz:  # load_motion has validated the archive
         convention = detect_convention(npz.files)
     if convention == "amass":  # load_motion has turned it from AMASS's Z-up world into Y-up
+        assert motion.present is not None  # Motion.__post_init__ turns None into the all-present mask
         present = motion.present.clone()
         for slot in AMASS_ABSENT:
             present[SLICES[slot]] = False
@@ -115,6 +116,7 @@ def read_motion(path: str | Path) -> Motion:
     source_fps = motion.fps
     if motion.fps != FPS:
         motion = motion.resample(FPS)
+    assert motion.present is not None  # Motion.__post_init__ turns None into the all-present mask
     present = motion.present.clone()
     for slot in ZERO_MEANS_ABSENT:
         if not bool(motion.slot(slot).any()):
@@ -327,6 +329,7 @@ def convert(entry: Entry, src: Path, modality: Any | None, *, copy_audio: bool) 
     from motioncraft.audio.load import audio_duration
 
     motion = read_motion(entry.motion)
+    assert motion.present is not None  # Motion.__post_init__ turns None into the all-present mask
     data = motion.data.numpy()
     meta: dict[str, Any] = {"source": str(entry.motion), "file": relative(entry.motion, src), **motion.meta}
     features: dict[str, np.ndarray] = {}

@@ -310,6 +310,7 @@ def convert_clip(npz: Path, row: IndexRow) -> tuple[Motion, dict[str, object]] |
     a, b = source_frame_range(row.start, row.end, motion.fps, motion.num_frames, row.dataset)
     if b - a < 1:
         return None
+    assert motion.present is not None  # Motion.__post_init__ turns None into the all-present mask
     present = motion.present.clone()
     for slot in ABSENT_SLOTS:
         present[SLICES[slot]] = False
@@ -385,6 +386,7 @@ def build(
 
 def _add_clip(writer: DatasetWriter, clip: _Clip, motion: Motion, meta: dict[str, object], report: Report) -> None:
     row = clip.row
+    assert motion.present is not None  # Motion.__post_init__ turns None into the all-present mask
     data, present = motion.data.numpy(), motion.present.numpy()
     if clip.whole:
         writer.add(row.id, motion=data, present=present, split=clip.split, captions=clip.whole, meta=meta)

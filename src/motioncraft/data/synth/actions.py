@@ -204,8 +204,8 @@ def turn(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     tracks: Tracks = {"yaw": yaw}
     env = envelope(n, lead, lead + dur, dur * 0.25)
     ph = phase(n, lead, 2 * dur / steps)
-    lead = "l" if sign > 0 else "r"  # the first step is with the leg on the side turned to
-    for s, off in ((lead, 0.0), ("r" if lead == "l" else "l", np.pi)):
+    first = "l" if sign > 0 else "r"  # the first step is with the leg on the side turned to
+    for s, off in ((first, 0.0), ("r" if first == "l" else "l", np.pi)):
         lift = np.clip(np.sin(ph + off), 0, None) ** 2 * env
         tracks[f"{s}_hip_flex"] = 14 * D * lift
         tracks[f"{s}_knee"] = 0.05 + 26 * D * lift
@@ -438,7 +438,7 @@ def kick(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
 # ------------------------------------------------------------------------------------------------ arms
 def wave(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     arms = _sides(p)
-    raised = {}
+    raised: dict[str, float] = {}
     for s in arms:
         raised |= _lr(s, sh_abd=85 * D, sh_flex=15 * D, sh_twist=80 * D, elbow=80 * D, grip=0.0, spread=0.7)
     k = Keys().hold(6).pose(st.dur(14, p), raised)
