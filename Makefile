@@ -40,12 +40,15 @@ test-e2e: setup
 test-all: setup
 	$(BIN)/python -m pytest -q -m ''
 
-# ruff, then deptry: every third-party import declared in the pyproject of the package that imports it
+# ruff check; mypy on src/ and both plugins ([tool.mypy]); deptry: every third-party import declared in the
+# pyproject of the package that imports it; last, the format check (ruff format, [tool.ruff.format])
 lint: setup
 	$(BIN)/python -m ruff check src tests plugins benchmarks scripts
+	$(BIN)/python -m mypy
 	$(BIN)/deptry src
 	$(BIN)/deptry --config plugins/motioncraft-speech/pyproject.toml plugins/motioncraft-speech/src
 	$(BIN)/deptry --config plugins/motioncraft-music/pyproject.toml plugins/motioncraft-music/src
+	$(BIN)/python -m ruff format --check src tests plugins benchmarks scripts
 
 clean:
 	rm -rf $(VENV) .pytest_cache
