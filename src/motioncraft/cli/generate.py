@@ -270,8 +270,9 @@ class _progress:
             return None
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-        self._bar = bar = Progress(TextColumn("generating"), BarColumn(),
-                                   TextColumn("{task.completed}/{task.total} steps"), TimeRemainingColumn(), transient=True)
+        bar = Progress(TextColumn("generating"), BarColumn(), TextColumn("{task.completed}/{task.total} steps"),
+                       TimeRemainingColumn(), transient=True)
+        self._bar = bar
         bar.__enter__()
         task = bar.add_task("generate", total=None)
 

@@ -265,12 +265,13 @@ class DatasetWriter:
         }
         blob = np.frombuffer(json.dumps(record).encode("utf-8"), dtype=np.uint8)
         with atomic_path(self._shard_path(key)) as tmp:
+            # the ignore: numpy's stub types **kwds beside allow_pickle: bool, so it cannot take a dict of arrays
             np.savez(
                 tmp,
                 motion=motion_arr,
                 present=present_arr,
                 record=blob,
-                **{f"feature__{m}": a for m, a in feats.items()},  # type: ignore[arg-type]  # numpy's stub: **kwds beside allow_pickle: bool
+                **{f"feature__{m}": a for m, a in feats.items()},  # type: ignore[arg-type]
             )
         for m, a in feats.items():
             self._feature_dims.setdefault(m, int(a.shape[1]))

@@ -26,7 +26,6 @@ from typing import TYPE_CHECKING, Any, cast
 
 import lightning as L
 import torch
-from lightning.fabric.utilities.data import AttributeDict
 from lightning.pytorch.utilities import rank_zero_info, rank_zero_only
 from torch import Tensor
 from torch.nn import functional as F
@@ -34,6 +33,9 @@ from torch.nn import functional as F
 from motioncraft.errors import ConfigError, MotionCraftError
 from motioncraft.evaluation.evaluator import DatasetId, TextMotionEvaluator, dataset_id, save_evaluator
 from motioncraft.evaluation.metrics import MultimodalDistance, RPrecision
+
+if TYPE_CHECKING:
+    from lightning.fabric.utilities.data import AttributeDict
 
 __all__ = [
     "EvaluatorModule",

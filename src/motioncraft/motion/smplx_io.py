@@ -142,7 +142,7 @@ def save_motion(
     arrays = _WRITERS[convention](motion.neutralized())  # absent values are written as the neutral 0
     path = Path(path)
     with atomic_path(path, overwrite=overwrite) as tmp, open(tmp, "wb") as fh:
-        # numpy's stub types **kwds beside allow_pickle: bool, so it cannot take a dict of arrays
+        # the ignore: numpy's stub types **kwds beside allow_pickle: bool, so it cannot take a dict of arrays
         np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
     return path
 

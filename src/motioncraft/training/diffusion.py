@@ -6,12 +6,14 @@ from typing import TYPE_CHECKING, Any
 
 import lightning as L
 import torch
-from lightning.fabric.utilities.data import AttributeDict
-from lightning.pytorch.utilities.types import OptimizerLRSchedulerConfig
 from torch import Tensor
 
 from motioncraft.errors import MotionCraftError
 from motioncraft.training.optim import adam_with_cosine
+
+if TYPE_CHECKING:
+    from lightning.fabric.utilities.data import AttributeDict
+    from lightning.pytorch.utilities.types import OptimizerLRSchedulerConfig
 
 
 def batch_captions(batch: dict[str, Any]) -> list[str | None]:
