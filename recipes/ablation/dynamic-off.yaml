@@ -37,12 +37,12 @@ trainer:
   gradient_clip_val: 1.0
   logger:
     - class_path: lightning.pytorch.loggers.CSVLogger
-      init_args: {save_dir: runs/ablation/dynamic-off, name: logs}
+      init_args: {save_dir: "${trainer.default_root_dir}", name: logs}
     - class_path: lightning.pytorch.loggers.TensorBoardLogger
-      init_args: {save_dir: runs/ablation/dynamic-off, name: tb}
+      init_args: {save_dir: "${trainer.default_root_dir}", name: tb}
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args: {dirpath: runs/ablation/dynamic-off/checkpoints, save_last: true, every_n_train_steps: 200, save_top_k: -1}
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", save_last: true, every_n_train_steps: 200, save_top_k: -1}
     - class_path: lightning.pytorch.callbacks.RichProgressBar
     - class_path: lightning.pytorch.callbacks.LearningRateMonitor
       init_args: {logging_interval: step}

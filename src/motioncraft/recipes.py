@@ -8,7 +8,8 @@ from the working directory). A plugin ships its recipes in the folder its spec n
 
 A recipe may declare ``modalities: [speech, ...]`` at top level; :func:`load_recipe` checks that
 those plugins are installed and raises :class:`PluginError` naming the package to install.
-YAML is read with safe loading (OmegaConf), so a recipe can never execute code.
+YAML is read once, with safe loading (OmegaConf's loader), so a recipe can never execute code; its
+``${...}`` interpolations are resolved by the command that runs it, after the overrides are merged.
 """
 
 from __future__ import annotations
@@ -142,10 +143,17 @@ def load_recipe(
 
 
 def read_yaml_mapping(path: Path) -> dict[str, Any]:
-    """Safely parse a YAML file whose top level must be a mapping; :class:`ConfigError` otherwise."""
+    """Safely parse a YAML file whose top level must be a mapping; :class:`ConfigError` otherwise.
+
+    This is the one parse of a recipe: ``${...}`` interpolations stay strings here and are resolved by
+    ``motioncraft fit`` after the overrides are merged (:mod:`motioncraft.training.lightning_cli`).
+    """
     import yaml
-    from omegaconf import OmegaConf
-    from omegaconf.errors import OmegaConfBaseException
+
+    try:  # OmegaConf's YAML loader has no public name; it moved to omegaconf._yaml in 2.4
+        from omegaconf._yaml import get_yaml_loader
+    except ImportError:  # pragma: no cover - omegaconf 2.3
+        from omegaconf._utils import get_yaml_loader
 
     try:
         text = path.read_text(encoding="utf-8")
@@ -154,20 +162,19 @@ def read_yaml_mapping(path: Path) -> dict[str, Any]:
     except OSError as exc:
         raise ConfigError(f"cannot read recipe: {exc.strerror or exc}", path=path) from exc
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)  # builds nodes only, constructs and runs nothing
-        if node is None:
-            raise ConfigError("is empty: a recipe must be a YAML mapping of settings", path=path)
-        if not isinstance(node, yaml.MappingNode):
-            kind = "list" if isinstance(node, yaml.SequenceNode) else "single value"
-            raise ConfigError(f"a recipe must be a YAML mapping of settings, got a {kind}", path=path)
-        config = OmegaConf.create(text)  # OmegaConf's safe loader, which also refuses duplicate keys
+        # OmegaConf's loader: PyYAML's safe loader (no tags that run code) that also refuses duplicate keys
+        # and caps alias expansion
+        data = yaml.load(text, Loader=get_yaml_loader())
     except yaml.YAMLError as exc:
         raise ConfigError(f"invalid YAML: {_yaml_reason(exc)}", path=path) from exc
-    except OmegaConfBaseException as exc:
-        raise ConfigError(f"invalid recipe: {' '.join(str(exc).split())}", path=path) from exc
     except RecursionError:  # PyYAML's composer recurses once per nesting level
         raise ConfigError("is nested too deeply to be a recipe", path=path) from None
-    return cast(dict[str, Any], OmegaConf.to_container(config, resolve=False))
+    if data is None:
+        raise ConfigError("is empty: a recipe must be a YAML mapping of settings", path=path)
+    if not isinstance(data, dict):
+        kind = "list" if isinstance(data, list) else "single value"
+        raise ConfigError(f"a recipe must be a YAML mapping of settings, got a {kind}", path=path)
+    return cast(dict[str, Any], data)
 
 
 def _yaml_reason(exc: Exception) -> str:

@@ -11,9 +11,13 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from motioncraft.cli.errors import PROG, run_guarded
 from motioncraft.cli.eval import ConfigErrorParser, add_protocol_arguments, progress_bar, settings_from_args
+
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.plugins.registry import Registry
 
 NAME = f"{PROG} ablate"
 
@@ -48,15 +52,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str]) -> int:
-    """Run ``motioncraft ablate`` with ``argv`` (the arguments after ``ablate``)."""
+def main(argv: list[str], *, registry: Registry | None = None) -> int:
+    """Run ``motioncraft ablate`` with ``argv`` (the arguments after ``ablate``).
+
+    ``registry`` is the plugin registry of every row's recipe, training and model (default: discovered once here).
+    """
     from motioncraft.evaluation.ablation import available_rows, resolve_rows, run_ablation
     from motioncraft.evaluation.report import ABLATION_JSON, ABLATION_MD, render_ablation_markdown
+    from motioncraft.plugins.registry import Registry
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    registry = Registry.discover() if registry is None else registry
     if args.list or args.overrides in (["list"], ["ls"]):  # one grammar with 'recipes list', 'plugins ls', ...
-        for name, row in available_rows().items():
+        for name, row in available_rows(registry).items():
             graphs = f"static {'on' if row.static_graph else 'off'}, dynamic {'on' if row.dynamic_graph else 'off'}"
             print(f"{name:<12} {row.size} ({row.num_layers}, {row.part_dim}), {graphs}, {row.max_steps} steps")
         return 0
@@ -73,7 +82,7 @@ def main(argv: list[str]) -> int:
     if bad:
         parser.error(f"overrides must be KEY=VALUE, got {bad[0]!r}")
     settings = settings_from_args(args, task="t2m")
-    rows = resolve_rows(args.rows)
+    rows = resolve_rows(args.rows, registry=registry)
 
     def bar(description: str):
         return progress_bar(description, enabled=not args.no_progress)
@@ -89,6 +98,7 @@ def main(argv: list[str]) -> int:
         overwrite=args.overwrite,
         device=args.device,
         progress=bar,
+        registry=registry,
     )
     print(render_ablation_markdown(ablation))
     print(f"wrote {args.out / ABLATION_JSON} and {args.out / ABLATION_MD}")

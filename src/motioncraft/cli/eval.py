@@ -17,9 +17,13 @@ import sys
 import typing
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from motioncraft.cli.errors import PROG, run_guarded
 from motioncraft.cli.parsing import ConfigErrorParser
+
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.plugins.registry import Registry
 
 NAME = f"{PROG} eval"
 
@@ -152,11 +156,15 @@ def settings_from_args(args: argparse.Namespace, **fixed: typing.Any):
     return EvalSettings(**{**values, **fixed})
 
 
-def main(argv: list[str]) -> int:
-    """Run ``motioncraft eval`` with ``argv`` (the arguments after ``eval``)."""
+def main(argv: list[str], *, registry: Registry | None = None) -> int:
+    """Run ``motioncraft eval`` with ``argv`` (the arguments after ``eval``).
+
+    ``registry`` is the command's plugin registry (default: discovered once here).
+    """
     from motioncraft.evaluation.report import check_outputs, results_table, sanity_table, write_results
     from motioncraft.evaluation.runner import evaluate
     from motioncraft.generation.pipeline import MotionCraft
+    from motioncraft.plugins.registry import Registry
 
     args = build_parser().parse_args(argv)
     settings = settings_from_args(
@@ -169,7 +177,8 @@ def main(argv: list[str]) -> int:
         sanity_only=args.sanity_only,
     )
     check_outputs(args.out, overwrite=args.overwrite)  # before loading anything: fail fast
-    pipeline = MotionCraft.load(args.model, args.branch, device=args.device)
+    registry = Registry.discover() if registry is None else registry
+    pipeline = MotionCraft.load(args.model, args.branch, device=args.device, registry=registry)
     with progress_bar(f"{settings.task}: GT + {settings.repeats} repeats", enabled=not args.no_progress) as tick:
         results = evaluate(pipeline, args.data, settings, evaluator=args.evaluator, progress=tick)
     json_path, md_path = write_results(results, args.out, overwrite=args.overwrite)

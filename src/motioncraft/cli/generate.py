@@ -13,11 +13,14 @@ import re
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from motioncraft.cli.errors import PROG
 from motioncraft.cli.parsing import CommandParser
 from motioncraft.errors import ConfigError, OutputExistsError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.plugins.registry import Registry
 
 #: output formats and the file each writes
 FORMATS = {"npz": "SMPL-X npz (--npz-convention)", "bvh": "BVH with fingers",
@@ -94,7 +97,8 @@ def parse_formats(value: str) -> list[str]:
     return list(dict.fromkeys(formats))
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str], *, registry: Registry | None = None) -> int:
+    """Run ``motioncraft generate``; ``registry`` is the command's plugin registry (default: discovered once here)."""
     args = build_parser().parse_args(argv)
     formats = parse_formats(args.format)
     guidance = parse_pairs(args.guidance, "--guidance")
@@ -113,8 +117,10 @@ def main(argv: list[str]) -> int:
             raise InputFileError("input file not found", path=source)
 
     import motioncraft
+    from motioncraft.plugins.registry import Registry
 
-    pipe = motioncraft.load(args.model, branches=args.branch, device=args.device)
+    registry = Registry.discover() if registry is None else registry
+    pipe = motioncraft.load(args.model, branches=args.branch, device=args.device, registry=registry)
     with _progress(not args.no_progress) as progress:
         if args.prompts:
             prompts = _read_prompts(args.prompts)
@@ -136,7 +142,7 @@ def main(argv: list[str]) -> int:
     try:
         for stem, motion in named:
             written = _write(motion, staging, stem, formats, args, audio)
-            _sidecar(staging / f"{stem}.json", motion, args, argv, written)
+            _sidecar(staging / f"{stem}.json", motion, args, argv, written, registry)
         _move_into_place(staging, out, overwrite=args.overwrite)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
@@ -202,12 +208,13 @@ def _write(motion: Any, folder: Path, stem: str, formats: list[str], args: argpa
     return written
 
 
-def _sidecar(path: Path, motion: Any, args: argparse.Namespace, argv: list[str], written: dict[str, str]) -> None:
+def _sidecar(
+    path: Path, motion: Any, args: argparse.Namespace, argv: list[str], written: dict[str, str], registry: Registry
+) -> None:
     import torch
 
     from motioncraft import __version__
     from motioncraft.io.atomic import atomic_write_text
-    from motioncraft.plugins.registry import Registry
 
     provenance = json.loads(str(motion.meta.get("generation", "{}")))
     record = {
@@ -231,7 +238,7 @@ def _sidecar(path: Path, motion: Any, args: argparse.Namespace, argv: list[str],
         "versions": {
             "python": platform.python_version(),
             "torch": torch.__version__,
-            "plugins": {r.name: f"{r.distribution} {r.version}" for r in Registry.discover().records if r.ok},
+            "plugins": {r.name: f"{r.distribution} {r.version}" for r in registry.records if r.ok},
         },
     }
     atomic_write_text(path, json.dumps(record, indent=2, sort_keys=True) + "\n")

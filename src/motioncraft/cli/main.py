@@ -4,13 +4,16 @@ Subcommands come from one table, :data:`COMMANDS`, and their modules are importe
 subcommand runs, so ``motioncraft --help`` imports neither torch nor Lightning. Adding a subcommand is
 one line in the table naming ``module`` (its ``main``) or ``module:function``, a callable
 ``(argv: list[str]) -> int`` that builds its own parser
-(``prog="motioncraft NAME"``) so ``motioncraft NAME --help`` works.
+(``prog="motioncraft NAME"``) so ``motioncraft NAME --help`` works. A command that uses modality plugins
+discovers them once and passes that :class:`~motioncraft.plugins.registry.Registry` down; it takes a keyword
+``registry`` so that ``--strict-plugins`` can hand it the registry it already checked.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import sys
 from collections.abc import Mapping, Sequence
 from types import MappingProxyType
@@ -71,13 +74,16 @@ def dispatch(argv: Sequence[str], commands: Mapping[str, tuple[str, str]] = COMM
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
+    ref, _ = commands[args.command]
+    module_name, _, function = ref.partition(":")
+    command = getattr(importlib.import_module(module_name), function or "main")
     if args.strict_plugins:
         from motioncraft.plugins.registry import Registry
 
-        Registry.discover(strict=True)
-    ref, _ = commands[args.command]
-    module_name, _, function = ref.partition(":")
-    return getattr(importlib.import_module(module_name), function or "main")(rest)
+        registry = Registry.discover(strict=True)
+        if "registry" in inspect.signature(command).parameters:  # the command uses this registry, not a rescan
+            return command(rest, registry=registry)
+    return command(rest)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -43,13 +43,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str], *, registry: Registry | None = None) -> int:
+    """Run ``motioncraft plugins``; ``registry`` is what list/doctor report on (default: discovered once)."""
     args = build_parser().parse_args(argv)
-    return args.run(args)
+    return args.run(args, registry)
 
 
-def _list(args: argparse.Namespace) -> int:
-    registry = Registry.discover()
+def _list(args: argparse.Namespace, registry: Registry | None) -> int:
+    registry = Registry.discover() if registry is None else registry
     if args.json:
         print(json.dumps([r.to_dict() for r in registry.records], indent=2))
         return 0
@@ -76,8 +77,8 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _doctor(args: argparse.Namespace) -> int:
-    registry = Registry.discover()
+def _doctor(args: argparse.Namespace, registry: Registry | None) -> int:
+    registry = Registry.discover() if registry is None else registry
     records = list(registry.records)
     if args.names:
         known = {r.name for r in records}
@@ -100,7 +101,7 @@ def _doctor(args: argparse.Namespace) -> int:
     return 2 if failed else 0
 
 
-def _new(args: argparse.Namespace) -> int:
+def _new(args: argparse.Namespace, registry: Registry | None) -> int:
     folder = create_plugin(
         args.name,
         args.dir,

@@ -12,6 +12,7 @@ from motioncraft.cli.errors import PROG, run_guarded
 from motioncraft.cli.parsing import CommandParser
 from motioncraft.errors import ConfigError
 from motioncraft.io.atomic import atomic_write_bytes
+from motioncraft.plugins.registry import Registry
 from motioncraft.recipes import find_recipe, list_recipes
 
 
@@ -32,13 +33,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str], *, registry: Registry | None = None) -> int:
+    """Run ``motioncraft recipes``; ``registry`` gives the plugins' recipes (default: discovered once here)."""
     args = build_parser().parse_args(argv)
-    return args.run(args)
+    return args.run(args, Registry.discover() if registry is None else registry)
 
 
-def _ls(args: argparse.Namespace) -> int:
-    recipes = list_recipes()
+def _ls(args: argparse.Namespace, registry: Registry) -> int:
+    recipes = list_recipes(registry)
     if args.json:
         rows = [
             {"name": r.name, "path": str(r.path), "source": r.source, "description": r.description} for r in recipes
@@ -61,14 +63,14 @@ def _ls(args: argparse.Namespace) -> int:
     return 0
 
 
-def _show(args: argparse.Namespace) -> int:
-    path = find_recipe(args.name)
+def _show(args: argparse.Namespace, registry: Registry) -> int:
+    path = find_recipe(args.name, registry)
     sys.stdout.write(_read_text(path))
     return 0
 
 
-def _cp(args: argparse.Namespace) -> int:
-    source = find_recipe(args.name)
+def _cp(args: argparse.Namespace, registry: Registry) -> int:
+    source = find_recipe(args.name, registry)
     dest = Path(args.dest).expanduser()  # kept a str until here: Path() drops the trailing "/" of a new folder
     if dest.is_dir() or args.dest.endswith(("/", os.sep)):
         dest = dest / source.name

@@ -3,8 +3,9 @@
 A row is a recipe ``recipes/ablation/<row>.yaml`` (or any recipe file): the static/dynamic-graph switches and the
 model size are read from its ``model.init_args`` (``size`` and ``backbone`` overrides), so adding a row is adding a
 recipe. :func:`run_ablation` trains every row into ``OUT/<row>/`` with
-``motioncraft fit --recipe OUT/<row>/recipe.yaml data.init_args.data_dir=... trainer.default_root_dir=...
-trainer.max_steps=...`` (the recipe copy has its log and checkpoint folders moved under ``OUT/<row>``), scores the
+``motioncraft fit --recipe OUT/<row>/recipe.yaml data.init_args.data_dir=... trainer.default_root_dir=OUT/<row>
+trainer.max_steps=...`` (the copy is the row's recipe verbatim; its logs and checkpoints follow
+``${trainer.default_root_dir}``, as in every shipped recipe), scores the
 exported model with :func:`~motioncraft.evaluation.runner.evaluate` into ``OUT/<row>/eval/``, and rewrites
 ``OUT/ablation.json`` / ``ablation.md`` after every row. A row whose model already finished its steps and whose
 results exist is reused, so an interrupted ablation resumes; ``overwrite`` retrains everything.
@@ -18,20 +19,20 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
-
-import yaml
+from typing import TYPE_CHECKING, Any
 
 from motioncraft.errors import ConfigError
 from motioncraft.evaluation.report import RESULTS_JSON, write_ablation, write_results
 from motioncraft.evaluation.runner import TASKS, EvalSettings, evaluate, library_versions
+
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.plugins.registry import Registry
 
 __all__ = [
     "DEFAULT_ROWS",
     "ROW_PREFIX",
     "AblationRow",
     "available_rows",
-    "rebase_paths",
     "resolve_rows",
     "run_ablation",
     "train_row",
@@ -120,24 +121,26 @@ def _description(path: Path) -> str:
     return ""
 
 
-def available_rows() -> dict[str, AblationRow]:
-    """The shipped rows (recipes ``ablation/<row>``), by row name."""
+def available_rows(registry: Registry | None = None) -> dict[str, AblationRow]:
+    """The shipped rows (recipes ``ablation/<row>``), by row name; ``registry`` as for :func:`list_recipes`."""
     from motioncraft.recipes import list_recipes
 
     return {
         info.name[len(ROW_PREFIX) :]: AblationRow.from_recipe(info.name[len(ROW_PREFIX) :], info.path)
-        for info in list_recipes()
+        for info in list_recipes(registry)
         if info.name.startswith(ROW_PREFIX)
     }
 
 
-def resolve_rows(rows: str | Sequence[str | Path] | None = None) -> list[AblationRow]:
+def resolve_rows(
+    rows: str | Sequence[str | Path] | None = None, *, registry: Registry | None = None
+) -> list[AblationRow]:
     """Rows from names (``full``, ``static-off``, ...), ``"all"``, recipe files, or a comma-separated string."""
     if rows is None:
         rows = list(DEFAULT_ROWS)
     elif isinstance(rows, str):
         rows = [r.strip() for r in rows.split(",") if r.strip()]
-    shipped = available_rows()
+    shipped = available_rows(registry)
     if list(rows) == ["all"]:
         return list(shipped.values())
     out: list[AblationRow] = []
@@ -157,17 +160,6 @@ def resolve_rows(rows: str | Sequence[str | Path] | None = None) -> list[Ablatio
     if not out:
         raise ConfigError("no ablation rows given")
     return out
-
-
-def rebase_paths(node: Any, old: str, new: str) -> Any:
-    """``node`` with every string equal to ``old`` or below it (``old/...``) moved to ``new``."""
-    if isinstance(node, dict):
-        return {k: rebase_paths(v, old, new) for k, v in node.items()}
-    if isinstance(node, list):
-        return [rebase_paths(v, old, new) for v in node]
-    if isinstance(node, str) and (node == old or node.startswith(old.rstrip("/") + "/")):
-        return new + node[len(old.rstrip("/")) :]
-    return node
 
 
 def _model_steps(model_dir: Path) -> int | None:
@@ -196,27 +188,28 @@ def train_row(
     overrides: Sequence[str] = (),
     overwrite: bool = False,
     log: Log = print,
+    registry: Registry | None = None,
 ) -> tuple[Path, bool]:
     """Train ``row`` into ``run_dir`` (its model bundle lands in ``run_dir/model``); ``(model folder, trained)``.
 
-    A model that already finished ``max_steps`` (default: the recipe's) is kept unless ``overwrite``.
+    A model that already finished ``max_steps`` (default: the recipe's) is kept unless ``overwrite``. The run's
+    logs and checkpoints land under ``run_dir`` when the recipe places them under ``${trainer.default_root_dir}``.
     """
     from motioncraft.io.atomic import atomic_write_text
-    from motioncraft.recipes import read_yaml_mapping
     from motioncraft.training.lightning_cli import run
 
     run_dir = Path(run_dir).resolve()
     steps = int(max_steps or row.max_steps)
     model_dir = run_dir / "model"
-    recipe = read_yaml_mapping(row.recipe)
-    old_root = str((recipe.get("trainer") or {}).get("default_root_dir") or "")
-    if old_root:
-        recipe = rebase_paths(recipe, old_root, str(run_dir))
+    try:
+        recipe_text = row.recipe.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read the row's recipe: {exc}", path=row.recipe) from None
     copy = run_dir / "recipe.yaml"
-    header = f"# Ablation row {row.name!r} from {row.recipe} (log and checkpoint folders moved under {run_dir})\n"
+    header = f"# Ablation row {row.name!r} from {row.recipe}, trained with trainer.default_root_dir={run_dir}\n"
     # the overrides are part of what was trained: a model trained with others is not reused
     header += f"# overrides: {' '.join(overrides) if overrides else '(none)'}\n"
-    text = header + yaml.safe_dump(recipe, sort_keys=False)
+    text = header + recipe_text
     if not overwrite and _model_steps(model_dir) == steps and _read_text(copy) == text:
         log(f"{row.name}: reusing the model in {model_dir} ({steps} steps)")
         return model_dir, False
@@ -230,7 +223,7 @@ def train_row(
         *overrides,
     ]
     log(f"{row.name}: motioncraft fit {' '.join(args)}")
-    run("fit", args)
+    run("fit", args, registry=registry)
     if _model_steps(model_dir) is None:
         raise ConfigError(
             f"training row {row.name!r} wrote no model bundle; its recipe needs the motioncraft.training.ExportModel "
@@ -253,12 +246,18 @@ def run_ablation(
     device: str | None = None,
     log: Log = print,
     progress: ProgressFactory | None = None,
+    registry: Registry | None = None,
 ) -> dict[str, Any]:
     """Train and score every row (T2M); returns the ablation results (also written to ``out_dir``).
 
     ``progress(description)`` (optional) returns a context manager yielding a ``(done, total)`` callback, as
-    :func:`motioncraft.cli.eval.progress_bar` does.
+    :func:`motioncraft.cli.eval.progress_bar` does. ``registry`` is the plugin registry every row's ``fit`` and
+    model loading use (default: discovered once here).
     """
+    if registry is None:
+        from motioncraft.plugins.registry import Registry
+
+        registry = Registry.discover()
     from motioncraft.generation.pipeline import MotionCraft
 
     settings = settings or EvalSettings()
@@ -271,9 +270,10 @@ def run_ablation(
     for row in rows:
         run_dir = out_dir / row.name
         model_dir, trained = train_row(
-            row, data=data, run_dir=run_dir, max_steps=max_steps, overrides=overrides, overwrite=overwrite, log=log
+            row, data=data, run_dir=run_dir, max_steps=max_steps, overrides=overrides, overwrite=overwrite, log=log,
+            registry=registry,
         )
-        pipeline = MotionCraft.load(model_dir, device=device)
+        pipeline = MotionCraft.load(model_dir, device=device, registry=registry)
         results_path = run_dir / "eval" / RESULTS_JSON
         row_settings = replace(settings, label=row.name)
         results = None if trained or overwrite else _reusable(results_path, row_settings, data, evaluator)

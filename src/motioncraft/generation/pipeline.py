@@ -57,7 +57,7 @@ class MotionCraft:
 
     def __init__(self, model: Any, branches: Mapping[str, Any] | None = None, *, diffusion: GaussianDiffusion | None = None,
                  sources: dict[str, Any] | None = None, windows: Mapping[str, int] | None = None,
-                 guidance: Mapping[str, float] | None = None):
+                 guidance: Mapping[str, float] | None = None, registry: Any = None):
         from motioncraft.models.controlled import ControlledModel
 
         self.model = model.eval()
@@ -68,13 +68,18 @@ class MotionCraft:
         #: per-branch training window (frames) and default guidance weight
         self.branch_windows = dict(windows or {})
         self.branch_guidance = dict(guidance or {})
+        #: the plugin registry conditions are extracted with (None: the installed plugins, discovered when needed)
+        self.registry = registry
 
     # -- construction ------------------------------------------------------------------
     @classmethod
-    def load(cls, model: str | Path, branches: Sequence[str | Path] = (), *, device: str | torch.device | None = None) -> MotionCraft:
+    def load(cls, model: str | Path, branches: Sequence[str | Path] = (), *, device: str | torch.device | None = None,
+             registry: Any = None) -> MotionCraft:
         """A bundle folder from ``motioncraft fit`` (``.../model``) and branch folders (``.../branch``).
 
         Each may also be a Hugging Face Hub id ``org/name[@revision]`` (see :mod:`motioncraft.checkpoints.hub`).
+        ``registry`` (a :class:`~motioncraft.plugins.registry.Registry`) defaults to the installed plugins,
+        discovered once here; the pipeline keeps it for extracting its conditions.
         """
         from motioncraft.checkpoints import load_model, read_bundle_config
         from motioncraft.checkpoints.branch import load_branch, read_branch_config
@@ -87,7 +92,7 @@ class MotionCraft:
         device = torch.device(device) if device is not None else _default_device()
         folder, config = read_bundle_config(model)
         base = load_model(folder, device="cpu")
-        registry = Registry.discover()
+        registry = Registry.discover() if registry is None else registry
         loaded: dict[str, Any] = {}
         branch_sources, windows, guidance = {}, {}, {}
         for path in branches:
@@ -104,7 +109,8 @@ class MotionCraft:
             branch_sources[name] = {"path": str(branch_folder), "plugin": branch_config.get("plugin")}
         diffusion = GaussianDiffusion(**config.get("diffusion", {}))
         sources = {"model": str(folder), "backbone_id": config.get("backbone_id"), "branches": branch_sources}
-        pipeline = cls(base, loaded, diffusion=diffusion, sources=sources, windows=windows, guidance=guidance)
+        pipeline = cls(base, loaded, diffusion=diffusion, sources=sources, windows=windows, guidance=guidance,
+                       registry=registry)
         return pipeline.to(device)
 
     def to(self, device: str | torch.device) -> MotionCraft:
@@ -216,7 +222,7 @@ class MotionCraft:
                     f"{name} input given but no {name} branch is loaded (loaded branches: {have}); "
                     f"pass the branch trained with the {name} plugin (--branch …/branch)"
                 )
-            conditions[name] = load_condition(name, value)
+            conditions[name] = load_condition(name, value, registry=self.registry)
         return conditions
 
     @staticmethod
@@ -389,6 +395,7 @@ def _default_device() -> torch.device:
     return torch.device("cuda") if torch.cuda.is_available() else torch.device("cpu")
 
 
-def load(model: str | Path, branches: Sequence[str | Path] = (), *, device: str | torch.device | None = None) -> MotionCraft:
+def load(model: str | Path, branches: Sequence[str | Path] = (), *, device: str | torch.device | None = None,
+         registry: Any = None) -> MotionCraft:
     """Load a trained backbone and any control branches (see :meth:`MotionCraft.load`)."""
-    return MotionCraft.load(model, branches, device=device)
+    return MotionCraft.load(model, branches, device=device, registry=registry)

@@ -1,10 +1,12 @@
 """``motioncraft fit|validate|test --recipe NAME [key=value ...]`` on top of LightningCLI.
 
-The recipe is resolved by name (core or plugin recipes) or path, its ``modalities`` are checked,
-every ``class_path`` in it and in the overrides is checked against an allow-list of packages, and
-the cleaned YAML is handed to LightningCLI. Overrides may be torchtune-style ``key=value`` or
-LightningCLI-style ``--key value``; both reach the same parser, so an unknown key or a wrong type
-is a one-line error naming the key. A recipe's ``RichProgressBar`` becomes
+The recipe is resolved by name (core or plugin recipes) or path and parsed once
+(:func:`~motioncraft.recipes.load_recipe`); its ``modalities`` are checked, and every ``class_path`` in it and in
+the overrides is checked against an allow-list of packages before anything is imported. The parsed recipe is then
+the starting point of LightningCLI's parser, which runs in jsonargparse's ``omegaconf+`` mode: the overrides,
+torchtune-style ``key=value`` or LightningCLI-style ``--key value``, are merged first and the ``${...}``
+interpolations resolved afterwards, so ``trainer.default_root_dir=/x`` moves every ``${trainer.default_root_dir}/...``
+path, and an unknown key or a wrong type is a one-line error naming the key. A recipe's ``RichProgressBar`` becomes
 :class:`~motioncraft.training.progress.StepProgressBar` (``step 120/400`` instead of ``Epoch 3/-2``), and
 Lightning's own deprecation warnings and tips are not shown (:func:`~motioncraft.training.progress.quiet_lightning`).
 """
@@ -15,11 +17,12 @@ import contextlib
 import re
 import warnings
 from collections.abc import Iterator
-from typing import Any
-
-import yaml
+from typing import TYPE_CHECKING, Any
 
 from motioncraft.errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.plugins.registry import Registry
 
 #: top-level packages a recipe may instantiate classes from without --allow-any-class
 ALLOWED_PACKAGES = ("motioncraft", "lightning", "pytorch_lightning", "torch", "torchmetrics")
@@ -32,12 +35,14 @@ LIGHTNING_CKPT_NAMES = ("last", "best", "hpc")
 _OVERRIDE = re.compile(r"^(?P<key>[A-Za-z_][\w.\-]*)=(?P<value>.*)$", re.S)
 
 
-def allowed_packages() -> tuple[str, ...]:
-    """The core allow-list plus the top-level modules of every installed, working plugin."""
-    from motioncraft.plugins.registry import Registry
+def allowed_packages(registry: Registry | None = None) -> tuple[str, ...]:
+    """The core allow-list plus the top-level modules of every working plugin of ``registry`` (default: installed)."""
+    if registry is None:
+        from motioncraft.plugins.registry import Registry
 
+        registry = Registry.discover()
     plugin_modules = []
-    for record in Registry.discover().records:
+    for record in registry.records:
         if record.ok and record.spec is not None:
             plugin_modules.append(record.spec.encoder_ref.split(".", 1)[0].split(":", 1)[0])
     return ALLOWED_PACKAGES + tuple(dict.fromkeys(plugin_modules))
@@ -89,17 +94,27 @@ def condense_parser_error(message: str) -> str:
     return " | ".join(keep) or str(message)
 
 
-def prepare_recipe(name_or_path: str, *, allow_any_class: bool = False) -> tuple[str, dict[str, Any]]:
-    """Resolve, load and check a recipe; returns its path and the dict LightningCLI receives."""
+def prepare_recipe(
+    name_or_path: str, *, allow_any_class: bool = False, registry: Registry | None = None
+) -> tuple[str, dict[str, Any]]:
+    """Resolve, load (one parse) and check a recipe; its path and the dict LightningCLI starts from.
+
+    ``registry`` (default: the installed plugins, discovered now) provides the plugin recipes, the
+    ``modalities`` check and the plugins' packages on the allow-list.
+    """
     from motioncraft.recipes import find_recipe, load_recipe
 
-    path = find_recipe(name_or_path)
-    recipe = load_recipe(path)
+    if registry is None:
+        from motioncraft.plugins.registry import Registry
+
+        registry = Registry.discover()
+    path = find_recipe(name_or_path, registry)
+    recipe = load_recipe(path, registry)
     for key in RECIPE_ONLY_KEYS:
         recipe.pop(key, None)
     _count_steps(recipe)
     if not allow_any_class:
-        check_class_paths(recipe, allowed_packages(), source=str(path))
+        check_class_paths(recipe, allowed_packages(registry), source=str(path))
     return str(path), recipe
 
 
@@ -115,57 +130,34 @@ def _count_steps(recipe: dict[str, Any]) -> None:
             callback["class_path"] = _PROGRESS_BARS[callback["class_path"]]
 
 
-ROOT_REF = "${trainer.default_root_dir}"
-
-
-def resolve_root(recipe: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
-    """Replace ``${trainer.default_root_dir}`` in the recipe's strings by the run's root folder.
-
-    Recipes place logs and checkpoints under the root this way, so overriding
-    ``trainer.default_root_dir`` moves everything a run writes, and ``--ckpt_path last`` finds it.
-    """
-    root = (recipe.get("trainer") or {}).get("default_root_dir")
-    for i, token in enumerate(overrides):
-        if token.startswith("--trainer.default_root_dir="):
-            root = token.split("=", 1)[1]
-        elif token == "--trainer.default_root_dir" and i + 1 < len(overrides):
-            root = overrides[i + 1]
-    if root is None:
-        return recipe
-
-    def substitute(node: Any) -> Any:
-        if isinstance(node, dict):
-            return {k: substitute(v) for k, v in node.items()}
-        if isinstance(node, list):
-            return [substitute(v) for v in node]
-        return node.replace(ROOT_REF, str(root)) if isinstance(node, str) else node
-
-    return substitute(recipe)
-
-
-def fit(argv: list[str]) -> int:
+def fit(argv: list[str], *, registry: Registry | None = None) -> int:
     """``motioncraft fit``: train."""
-    return run("fit", argv)
+    return run("fit", argv, registry=registry)
 
 
-def validate(argv: list[str]) -> int:
+def validate(argv: list[str], *, registry: Registry | None = None) -> int:
     """``motioncraft validate``: one pass over the validation split."""
-    return run("validate", argv)
+    return run("validate", argv, registry=registry)
 
 
-def test(argv: list[str]) -> int:
+def test(argv: list[str], *, registry: Registry | None = None) -> int:
     """``motioncraft test``: one pass over the test split."""
-    return run("test", argv)
+    return run("test", argv, registry=registry)
 
 
-def run(subcommand: str, argv: list[str]) -> int:
-    """Parse MotionCraft's own flags, then run LightningCLI's ``subcommand`` on the recipe."""
+def run(subcommand: str, argv: list[str], *, registry: Registry | None = None) -> int:
+    """Parse MotionCraft's own flags, then run the trainer's ``subcommand`` on the recipe.
+
+    ``registry`` is the command's plugin registry (default: discovered once here).
+    """
     from motioncraft.cli.parsing import CommandParser
 
     parser = CommandParser(
         prog=f"motioncraft {subcommand}",
         description=f"Run Lightning's '{subcommand}' on a recipe. Extra arguments are overrides: "
-        "key=value (e.g. trainer.max_steps=100 model.lr=1e-4 data.data_dir=data/synth) or --key value.",
+        "key=value (e.g. trainer.max_steps=100 model.lr=1e-4 data.data_dir=data/synth) or --key value. "
+        "They are merged before the recipe's ${...} interpolations are resolved, so "
+        "trainer.default_root_dir=DIR moves every ${trainer.default_root_dir}/... path.",
         epilog="Any LightningCLI option also works, e.g. --trainer.strategy=ddp --trainer.devices=2. "
         "'motioncraft recipes ls' lists the recipes.",
         add_help=True,
@@ -175,75 +167,100 @@ def run(subcommand: str, argv: list[str]) -> int:
                         help="checkpoint to resume from, or 'last' for the run's latest checkpoint")
     parser.add_argument("--allow-any-class", action="store_true",
                         help="let the recipe instantiate classes from packages outside the allow-list")
-    parser.add_argument("--print-config", action="store_true", help="print the resolved configuration and exit")
+    parser.add_argument("--print-config", action="store_true",
+                        help="print the configuration (overrides merged, interpolations resolved) and exit")
     args, rest = parser.parse_known_args(argv)
 
-    path, recipe = prepare_recipe(args.recipe, allow_any_class=args.allow_any_class)
+    if registry is None:
+        from motioncraft.plugins.registry import Registry
+
+        registry = Registry.discover()
+    path, recipe = prepare_recipe(args.recipe, allow_any_class=args.allow_any_class, registry=registry)
     overrides = translate_overrides(rest)
-    recipe = resolve_root(recipe, overrides)
     if not args.allow_any_class:
-        allowed = allowed_packages()
+        allowed = allowed_packages(registry)
         for token in overrides:
             if "class_path" in token:
                 value = token.split("=", 1)[1] if "=" in token else ""
                 if value and value.split(".", 1)[0] not in allowed:
                     raise ConfigError(f"override {token!r} names a class outside the allowed packages")
-    lightning_args = [subcommand, "--config", yaml.safe_dump(recipe, sort_keys=False), *overrides]
     if args.print_config:
-        lightning_args.append("--print_config")
-    if args.ckpt_path is not None:
-        if args.ckpt_path not in LIGHTNING_CKPT_NAMES and not args.ckpt_path.startswith("registry"):
-            from motioncraft.checkpoints import load_lightning_checkpoint
+        overrides.append("--print_config")
+    if args.ckpt_path is not None and args.ckpt_path not in LIGHTNING_CKPT_NAMES and not args.ckpt_path.startswith(
+        "registry"
+    ):
+        from motioncraft.checkpoints import load_lightning_checkpoint
 
-            # a missing, corrupt or pickle-carrying file is a one-line error here, not a crash inside Lightning
-            load_lightning_checkpoint(args.ckpt_path, mmap=True)
-        lightning_args += ["--ckpt_path", args.ckpt_path]
-    return _run_lightning(lightning_args, source=path)
+        # a missing, corrupt or pickle-carrying file is a one-line error here, not a crash inside Lightning
+        load_lightning_checkpoint(args.ckpt_path, mmap=True)
+    _make_cli(recipe, overrides, source=path, subcommand=subcommand, ckpt_path=args.ckpt_path)
+    return 0
 
 
-def validate_recipe(name_or_path: str, overrides: list[str] | None = None) -> Any:
+def validate_recipe(name_or_path: str, overrides: list[str] | None = None, *, registry: Registry | None = None) -> Any:
     """Parse a recipe and instantiate its model, data module and trainer without running anything.
 
     Returns the LightningCLI object; raises :class:`ConfigError` naming the offending key.
     """
-    path, recipe = prepare_recipe(name_or_path)
-    tokens = translate_overrides(overrides or [])
-    args = ["--config", yaml.safe_dump(resolve_root(recipe, tokens), sort_keys=False), *tokens]
-    return _make_cli(args, source=path, run=False)
+    path, recipe = prepare_recipe(name_or_path, registry=registry)
+    return _make_cli(recipe, translate_overrides(overrides or []), source=path)
 
 
-def _run_lightning(lightning_args: list[str], *, source: str) -> int:
-    _make_cli(lightning_args, source=source, run=True)
-    return 0
+def _make_cli(
+    recipe: dict[str, Any],
+    overrides: list[str],
+    *,
+    source: str,
+    subcommand: str | None = None,
+    ckpt_path: str | None = None,
+) -> Any:
+    """LightningCLI on the parsed ``recipe`` with ``overrides`` merged on top; runs ``subcommand`` when given.
 
-
-def _make_cli(lightning_args: list[str], *, source: str, run: bool) -> Any:
+    LightningCLI is built without subcommands (``run=False``) and the trainer's method is called here: in a
+    subcommand parser ``${trainer.default_root_dir}`` would have to be spelled ``${fit.trainer.default_root_dir}``.
+    """
     from jsonargparse import ArgumentError
     from lightning.pytorch import LightningDataModule, LightningModule
     from lightning.pytorch.cli import LightningCLI
+    from omegaconf.errors import OmegaConfBaseException
 
     from motioncraft.training.progress import quiet_lightning
 
+    class RecipeCLI(LightningCLI):
+        def parse_arguments(self, parser: Any, args: Any) -> None:
+            # The recipe, parsed once already, becomes the namespace the overrides are parsed onto. It is taken in
+            # plain mode, its ${...} left as they are; the omegaconf+ parse of the overrides then resolves them over
+            # the merged configuration.
+            parser.parser_mode = "yaml"
+            recipe_config = parser.parse_object(recipe)
+            parser.parser_mode = "omegaconf+"
+            self.config = parser.parse_args(args, namespace=recipe_config)
+
     with _argv_for_lightning(), quiet_lightning():
         try:
-            return LightningCLI(
+            cli = RecipeCLI(
                 LightningModule,
                 LightningDataModule,
                 subclass_mode_model=True,
                 subclass_mode_data=True,
-                args=lightning_args,
-                run=run,
+                args=overrides,
+                run=False,
                 parser_kwargs={"exit_on_error": False},
                 save_config_kwargs={"overwrite": True},
                 auto_configure_optimizers=False,
             )
+            if subcommand is not None:
+                getattr(cli.trainer, subcommand)(cli.model, datamodule=cli.datamodule, ckpt_path=ckpt_path)
         except ArgumentError as exc:
             raise ConfigError(condense_parser_error(str(exc)), path=source) from None
+        except OmegaConfBaseException as exc:  # an interpolation naming a key the configuration does not have
+            raise ConfigError(f"cannot resolve an interpolation: {' '.join(str(exc).split())}", path=source) from None
         except ValueError as exc:
             # jsonargparse wraps a constructor's ConfigError (bad value in the recipe) into a ValueError
             if "Does not validate against any of the Union subtypes" not in str(exc) and "class_path" not in str(exc):
                 raise
             raise ConfigError(condense_parser_error(str(exc)), path=source) from None
+    return cli
 
 
 @contextlib.contextmanager
