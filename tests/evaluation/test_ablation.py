@@ -13,7 +13,6 @@ from motioncraft.evaluation.ablation import (
     DEFAULT_ROWS,
     AblationRow,
     available_rows,
-    rebase_paths,
     resolve_rows,
     run_ablation,
 )
@@ -63,6 +62,8 @@ def test_every_ablation_recipe_parses_and_instantiates(name, tmp_path):
     from motioncraft.training.lightning_cli import validate_recipe
 
     cli = validate_recipe(f"ablation/{name}", [f"trainer.default_root_dir={tmp_path}"])
+    assert cli.trainer.checkpoint_callback.dirpath == str(tmp_path / "checkpoints")
+    assert {logger.save_dir for logger in cli.trainer.loggers} == {str(tmp_path)}
     config = cli.model.model.backbone.config
     static, dynamic, _ = PAPER_ROWS.get(name, (True, True, "tiny"))
     assert (config.static_graph, config.dynamic_graph) == (static, dynamic)
@@ -88,18 +89,13 @@ def test_rows_resolve_from_names_files_and_all(tmp_path):
         AblationRow.from_recipe("bad", bad)
 
 
-def test_paths_under_the_run_root_are_rebased():
-    recipe = {
-        "trainer": {
-            "default_root_dir": "runs/a",
-            "logger": [{"init_args": {"save_dir": "runs/a"}}],
-            "callbacks": [{"init_args": {"dirpath": "runs/a/checkpoints"}}, {"x": "runs/ab"}],
-        }
-    }
-    moved = rebase_paths(recipe, "runs/a", "/out/full")
-    assert moved["trainer"]["logger"][0]["init_args"]["save_dir"] == "/out/full"
-    assert moved["trainer"]["callbacks"][0]["init_args"]["dirpath"] == "/out/full/checkpoints"
-    assert moved["trainer"]["callbacks"][1]["x"] == "runs/ab"  # a sibling folder is not below the root
+def test_every_row_writes_under_its_root_dir():
+    """Logs and checkpoints follow ``${trainer.default_root_dir}``, so overriding it moves the whole run."""
+    for name in sorted(PAPER_ROWS | SPACE_ROWS):
+        trainer = read_yaml_mapping(find_recipe(f"ablation/{name}"))["trainer"]
+        paths = [logger["init_args"]["save_dir"] for logger in trainer["logger"]]
+        paths += [c["init_args"]["dirpath"] for c in trainer["callbacks"] if "dirpath" in c.get("init_args", {})]
+        assert paths and all(p.startswith("${trainer.default_root_dir}") for p in paths), name
 
 
 def tiny_row_recipe(folder: Path, name: str) -> Path:
@@ -157,9 +153,12 @@ def test_two_rows_train_score_tabulate_and_resume(ablation_data, tmp_path):
         assert (out / row["name"] / "model" / "config.json").is_file()
         assert (out / row["name"] / "eval" / "results.md").is_file()
         assert not (Path.cwd() / "runs" / "ablation" / row["name"]).exists()  # nothing outside OUT
-    # the recipe copy trained with moved log/checkpoint folders
-    copy = yaml.safe_load((out / "full" / "recipe.yaml").read_text())
-    assert copy["trainer"]["logger"][0]["init_args"]["save_dir"] == str((out / "full").resolve())
+    # the recipe copy is the row's recipe as written; its logs followed trainer.default_root_dir into OUT/<row>
+    copy = (out / "full" / "recipe.yaml").read_text()
+    assert copy.endswith((tmp_path / "rows" / "full.yaml").read_text())
+    assert "${trainer.default_root_dir}" in copy
+    saved_config = (out / "full" / "logs" / "version_0" / "config.yaml").read_text()  # LightningCLI saves it there
+    assert f"dirpath: {(out / 'full').resolve() / 'checkpoints'}" in saved_config and "${" not in saved_config
     assert ablation["ground_truth"]["fid"]["mean"] == pytest.approx(0.0, abs=1e-6)
 
     saved = json.loads((out / ABLATION_JSON).read_text())
