@@ -7,6 +7,7 @@ import pytest
 import torch
 import yaml
 
+from motioncraft.cli.main import main as motioncraft
 from motioncraft.checkpoints import load_lightning_checkpoint, load_model
 from motioncraft.errors import ConfigError
 from motioncraft.recipes import list_recipes
@@ -62,6 +63,9 @@ def test_every_shipped_t2m_recipe_parses_and_instantiates(name, tmp_path):
         # validate everything but those two against what this machine has
         overrides += ["trainer.precision=32-true", "model.text_backend=minilm"]
     cli = validate_recipe(name, overrides)
+    # the overridden root moved every ${trainer.default_root_dir} path of the recipe
+    assert cli.trainer.checkpoint_callback.dirpath == str(tmp_path / "checkpoints")
+    assert {logger.save_dir for logger in cli.trainer.loggers} == {str(tmp_path)}
     assert cli.model.__class__.__name__ == "TextToMotion"
     assert cli.datamodule.__class__.__name__ == "MotionDataModule"
     assert cli.trainer.max_steps > 0
@@ -100,6 +104,43 @@ def test_unknown_key_and_wrong_type_name_the_key(tmp_path, tiny_dataset):
     # a value of the right type that the constructor refuses is a user error too, not an internal one
     with pytest.raises(ConfigError, match="cond_dropout"):
         run("fit", ["--recipe", str(recipe), "model.cond_dropout=1.5"])
+
+
+def test_overrides_are_merged_before_interpolations_resolve(tmp_path, tiny_dataset, capsys):
+    recipe = _write_recipe(tmp_path, tiny_dataset)
+    root = tmp_path / "run"
+    text = recipe.read_text().replace(f"save_dir: {root}", "save_dir: ${trainer.default_root_dir}")
+    text = text.replace(f"dirpath: {root}/", "dirpath: ${trainer.default_root_dir}/")
+    assert text.count("${trainer.default_root_dir}") == 2  # the logger's and the checkpoints' folders
+    recipe.write_text(text)
+    for form in (["trainer.default_root_dir=/x/run"], ["--trainer.default_root_dir", "/x/run"]):
+        with pytest.raises(SystemExit) as done:
+            run("fit", ["--recipe", str(recipe), *form, "--print-config"])
+        assert done.value.code == 0
+        printed = capsys.readouterr().out
+        assert "dirpath: /x/run/checkpoints" in printed and "save_dir: /x/run" in printed and "${" not in printed
+    # an override may itself interpolate: it is resolved against the merged configuration
+    with pytest.raises(SystemExit):
+        run("fit", ["--recipe", str(recipe), "trainer.default_root_dir=/y", "data.data_dir=${trainer.default_root_dir}/d",
+                    "--print-config"])  # fmt: skip
+    assert "data_dir: /y/d" in capsys.readouterr().out
+
+
+def test_bad_keys_in_the_recipe_and_bad_interpolations_are_one_line_errors(tmp_path, tiny_dataset, capsys):
+    recipe = _write_recipe(tmp_path, tiny_dataset)
+    text = recipe.read_text()
+    recipe.write_text(text.replace("max_steps: 4", "max_stepz: 4"))
+    with pytest.raises(ConfigError, match="max_stepz") as err:
+        run("fit", ["--recipe", str(recipe)])
+    assert str(recipe) in str(err.value) and "\n" not in str(err.value)
+    recipe.write_text(text.replace(f"dirpath: {tmp_path / 'run' / 'checkpoints'}", "dirpath: ${trainer.nowhere}/c"))
+    with pytest.raises(ConfigError, match="trainer.nowhere") as err:
+        run("fit", ["--recipe", str(recipe)])
+    assert str(recipe) in str(err.value) and "\n" not in str(err.value)
+    # through the CLI: one line on stderr, exit code 2
+    assert motioncraft(["fit", "--recipe", str(recipe)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "trainer.nowhere" in lines[0]
 
 
 def test_fit_writes_checkpoints_and_a_loadable_bundle_then_resumes(tmp_path, tiny_dataset):
