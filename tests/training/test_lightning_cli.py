@@ -7,8 +7,8 @@ import pytest
 import torch
 import yaml
 
-from motioncraft.cli.main import main as motioncraft
 from motioncraft.checkpoints import load_lightning_checkpoint, load_model
+from motioncraft.cli.main import main as motioncraft
 from motioncraft.errors import ConfigError
 from motioncraft.recipes import list_recipes
 from motioncraft.training.lightning_cli import (

@@ -11,10 +11,13 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from motioncraft.cli.errors import PROG
 from motioncraft.cli.parsing import CommandParser
+
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.plugins.registry import Registry
 
 TEXT_PROMPT = "a person walks forward and waves with the right hand"
 
@@ -31,9 +34,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str], *, registry: Registry | None = None) -> int:
+    """Run ``motioncraft quickstart``; its training and generation steps share ``registry`` (default: discovered)."""
     args = build_parser().parse_args(argv)
     from rich.console import Console
+
+    from motioncraft.plugins.registry import Registry
+
+    registry = Registry.discover() if registry is None else registry
 
     console = Console(stderr=True)
     out = Path(args.out)
@@ -63,7 +71,8 @@ def main(argv: list[str]) -> int:
         console.print(f"reusing {model}")
     else:
         run("fit", ["--recipe", "t2m/quickstart-synth", *common, f"trainer.default_root_dir={runs / 't2m'}",
-                    f"trainer.max_steps={args.t2m_steps}", f"trainer.val_check_interval={max(1, args.t2m_steps // 2)}"])
+                    f"trainer.max_steps={args.t2m_steps}", f"trainer.val_check_interval={max(1, args.t2m_steps // 2)}"],
+            registry=registry)
 
     branches = {}
     for name, recipe in (("speech", "s2g-synth"), ("music", "m2d-synth")):
@@ -75,7 +84,7 @@ def main(argv: list[str]) -> int:
             continue
         run("fit", ["--recipe", recipe, *common, f"model.backbone={model}", "data.batch_size=16",
                     f"trainer.default_root_dir={runs / recipe}", f"trainer.max_steps={args.branch_steps}",
-                    f"trainer.val_check_interval={max(1, args.branch_steps // 2)}"])
+                    f"trainer.val_check_interval={max(1, args.branch_steps // 2)}"], registry=registry)
 
     stage("4/4 generate")
     results = out / "results"
@@ -84,10 +93,11 @@ def main(argv: list[str]) -> int:
 
     base = ["--model", str(model), "--steps", str(args.steps), "--seed", str(args.seed), "--format", "npz,bvh,mp4",
             "--overwrite", "--out"]
-    generate([*base, str(results / "text"), "--text", args.text, "--seconds", "6"])
+    generate([*base, str(results / "text"), "--text", args.text, "--seconds", "6"], registry=registry)
     generate([*base, str(results / "speech"), "--branch", str(branches["speech"]), "--speech", str(speech_clip),
-              "--text", "a person is giving a speech"])
-    generate([*base, str(results / "music"), "--branch", str(branches["music"]), "--music", str(music_clip)])
+              "--text", "a person is giving a speech"], registry=registry)
+    generate([*base, str(results / "music"), "--branch", str(branches["music"]), "--music", str(music_clip)],
+             registry=registry)
     console.rule(f"done in {time.perf_counter() - started:.0f} s")
     print(f"results: {results.resolve()}")
     return 0
