@@ -229,8 +229,8 @@ def _make_cli(
     class RecipeCLI(LightningCLI):
         def parse_arguments(self, parser: Any, args: Any) -> None:
             # The recipe, parsed once already, becomes the namespace the overrides are parsed onto. It is taken in
-            # plain mode, its ${...} left as they are; the omegaconf+ parse of the overrides then resolves them over
-            # the merged configuration.
+            # plain mode, its ${...} left as they are (so they may stand in string values, such as paths, only); the
+            # omegaconf+ parse of the overrides then resolves them over the merged configuration.
             parser.parser_mode = "yaml"
             recipe_config = parser.parse_object(recipe)
             parser.parser_mode = "omegaconf+"
