@@ -86,3 +86,39 @@ def test_eval_scans_once(scans, model_dir, tmp_path):
 def test_listing_commands_scan_once(scans, argv, capsys):
     assert dispatch(argv) == 0
     assert len(scans) == 1, "\n".join(scans)
+
+
+def speech_dataset(out: Path) -> Path:
+    """Six train / one val / one test sequences with 2-channel speech features at 30 Hz."""
+    from motioncraft.data.store import DatasetWriter
+    from motioncraft.motion.layout import FRAME_DIM
+
+    rng = np.random.default_rng(0)
+    present = np.ones(FRAME_DIM, dtype=bool)
+    with DatasetWriter(out, name="tiny-speech", licence="CC0-1.0", modalities={"speech": 30.0}) as writer:
+        for i in range(8):
+            motion = (0.3 * rng.standard_normal((40, FRAME_DIM))).astype(np.float32)
+            speech = rng.random((40, 2)).astype(np.float32)
+            split = "train" if i < 6 else ("val" if i == 6 else "test")
+            writer.add(f"s{i}", motion, present, split, [f"a person talks {i}"], features={"speech": speech})
+    return out
+
+
+def test_a_stage2_fit_scans_once_its_control_module_gets_the_commands_registry(scans, tmp_path, model_dir):
+    from importlib.resources import files
+
+    from motioncraft.recipes import read_yaml_mapping
+
+    recipe = read_yaml_mapping(Path(str(files("motioncraft_speech").joinpath("recipes", "s2g-synth.yaml"))))
+    recipe["model"]["init_args"].update({"backbone": str(model_dir), "encoder": {"hidden_dim": 16, "num_layers": 1},
+                                         "warmup_steps": 0})  # fmt: skip
+    recipe["data"]["init_args"].update({"data_dir": str(speech_dataset(tmp_path / "data")), "batch_size": 2,
+                                        "window": 32, "stride": 32})  # fmt: skip
+    trainer = recipe["trainer"]
+    trainer.update({"max_steps": 1, "val_check_interval": 1, "enable_progress_bar": False})
+    trainer["callbacks"] = [c for c in trainer["callbacks"] if "ProgressBar" not in c["class_path"]]
+    path = tmp_path / "s2g.yaml"
+    path.write_text(yaml.safe_dump(recipe, sort_keys=False))
+    assert dispatch(["fit", "--recipe", str(path), f"trainer.default_root_dir={tmp_path / 'run'}"]) == 0
+    assert (tmp_path / "run" / "branch" / "branch.json").is_file()
+    assert len(scans) == 1, "\n".join(scans)

@@ -56,6 +56,7 @@ from motioncraft.errors import ConfigError
 from motioncraft.models.control_branch import BRIDGES, ControlBranch
 from motioncraft.models.controlled import ControlledModel
 from motioncraft.motion.layout import FRAME_DIM, PART_NAMES
+from motioncraft.plugins.registry import Registry
 from motioncraft.training.diffusion import DiffusionTraining, batch_captions
 from motioncraft.training.text_to_motion import SeededSteps
 
@@ -139,6 +140,8 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         beta_end: float | None = None,
         aux_loss_weight: float = 0.01,
         velocity_loss_weight: float = 1.0,
+        *,
+        _registry: Registry | None = None,
     ):
         super().__init__()
         if velocity_loss_weight < 0:
@@ -163,10 +166,8 @@ class ControlTraining(SeededSteps, DiffusionTraining):
                 raise ConfigError(f"{name} must be in [0, 1), got {p}")
         if lr <= 0 or min_lr < 0 or min_lr > lr:
             raise ConfigError(f"need 0 <= min_lr <= lr and lr > 0, got lr={lr}, min_lr={min_lr}")
-        self.save_hyperparameters()
-        from motioncraft.plugins.registry import Registry
-
-        registry = Registry.discover()
+        self.save_hyperparameters(ignore=["_registry"])
+        registry = Registry.discover() if _registry is None else _registry
         self.spec = registry.get(modality)  # PluginError naming the package when it is missing
         self.plugin_record = next(r for r in registry.records if r.name == modality and r.ok)
         self.local_parts = self._local_parts(unfreeze, unfreeze_parts)

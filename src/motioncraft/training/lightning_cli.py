@@ -193,7 +193,7 @@ def run(subcommand: str, argv: list[str], *, registry: Registry | None = None) -
 
         # a missing, corrupt or pickle-carrying file is a one-line error here, not a crash inside Lightning
         load_lightning_checkpoint(args.ckpt_path, mmap=True)
-    _make_cli(recipe, overrides, source=path, subcommand=subcommand, ckpt_path=args.ckpt_path)
+    _make_cli(recipe, overrides, source=path, subcommand=subcommand, ckpt_path=args.ckpt_path, registry=registry)
     return 0
 
 
@@ -203,7 +203,7 @@ def validate_recipe(name_or_path: str, overrides: list[str] | None = None, *, re
     Returns the LightningCLI object; raises :class:`ConfigError` naming the offending key.
     """
     path, recipe = prepare_recipe(name_or_path, registry=registry)
-    return _make_cli(recipe, translate_overrides(overrides or []), source=path)
+    return _make_cli(recipe, translate_overrides(overrides or []), source=path, registry=registry)
 
 
 def _make_cli(
@@ -213,11 +213,14 @@ def _make_cli(
     source: str,
     subcommand: str | None = None,
     ckpt_path: str | None = None,
+    registry: Registry | None = None,
 ) -> Any:
     """LightningCLI on the parsed ``recipe`` with ``overrides`` merged on top; runs ``subcommand`` when given.
 
     LightningCLI is built without subcommands (``run=False``) and the trainer's method is called here: in a
     subcommand parser ``${trainer.default_root_dir}`` would have to be spelled ``${fit.trainer.default_root_dir}``.
+    A :class:`~motioncraft.training.ControlTraining` in the recipe gets ``registry`` (the command's one discovery)
+    through its hidden ``_registry`` argument, which recipes cannot set.
     """
     from jsonargparse import ArgumentError
     from lightning.pytorch import LightningDataModule, LightningModule
@@ -235,6 +238,18 @@ def _make_cli(
             recipe_config = parser.parse_object(recipe)
             parser.parser_mode = "omegaconf+"
             self.config = parser.parse_args(args, namespace=recipe_config)
+
+        def before_instantiate_classes(self) -> None:
+            if registry is None:
+                return
+            from motioncraft.training.control import ControlTraining
+
+            def with_registry(class_type: type, *args: Any, **kwargs: Any) -> Any:
+                return class_type(*args, _registry=registry, **kwargs)
+
+            with warnings.catch_warnings():  # jsonargparse 4.49+ flags add_instantiator, which Lightning uses too
+                warnings.simplefilter("ignore", DeprecationWarning)
+                self.parser.add_instantiator(with_registry, ControlTraining, subclasses=True, prepend=True)
 
     with _argv_for_lightning(), quiet_lightning():
         try:
