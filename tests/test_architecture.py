@@ -93,4 +93,4 @@ def test_lazy_exports_match_their_type_checking_imports(path: Path) -> None:
             assert getattr(package, old) is getattr(package, new)
         assert any(issubclass(w.category, DeprecationWarning) and new in str(w.message) for w in caught)
     with pytest.raises(AttributeError, match="no attribute"):
-        getattr(package, "not_an_export")
+        package.not_an_export  # noqa: B018
