@@ -97,7 +97,7 @@ def test_a_checkpoint_that_is_a_bare_pickle_is_refused(tmp_path, sentinel):
 
 
 def test_the_cli_refuses_a_pickle_carrying_checkpoint_before_lightning_sees_it(tmp_path, sentinel):
-    from motioncraft.training.lightning_cli import run
+    from motioncraft.cli.train import run
 
     path = _lightning_checkpoint(tmp_path / "evil.ckpt", loops=Payload(sentinel))
     with pytest.raises(InputFileError, match="pickled objects"):
@@ -188,7 +188,7 @@ def test_a_class_outside_the_allow_list_is_refused_unless_allowed(tmp_path, ship
 
 
 def test_a_class_path_override_outside_the_allow_list_is_refused(tmp_path, shipped):
-    from motioncraft.training.lightning_cli import run
+    from motioncraft.cli.train import run
 
     path = _recipe(tmp_path, shipped)
     with pytest.raises(ConfigError, match="os.system"):

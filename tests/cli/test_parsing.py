@@ -89,7 +89,7 @@ def test_subcommands_accept_them_too() -> None:
 
 @pytest.mark.parametrize("spelling", ["--ckpt-path", "--ckpt_path"])
 def test_fit_reads_the_checkpoint_named_either_way(spelling, tmp_path: Path) -> None:
-    from motioncraft.training.lightning_cli import run
+    from motioncraft.cli.train import run
 
     missing = tmp_path / "nope.ckpt"
     with pytest.raises(InputFileError, match="nope.ckpt"):

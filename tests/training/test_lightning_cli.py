@@ -9,12 +9,12 @@ import yaml
 
 from motioncraft.checkpoints import load_lightning_checkpoint, load_model
 from motioncraft.cli.main import main as motioncraft
+from motioncraft.cli.train import run
 from motioncraft.errors import ConfigError
 from motioncraft.recipes import list_recipes
 from motioncraft.training.lightning_cli import (
     check_class_paths,
     condense_parser_error,
-    run,
     translate_overrides,
     validate_recipe,
 )

@@ -18,8 +18,8 @@ import torch
 import yaml
 
 from motioncraft.checkpoints import load_lightning_checkpoint
+from motioncraft.cli.train import run
 from motioncraft.training import NonFiniteLossError
-from motioncraft.training.lightning_cli import run
 
 from .conftest import TINY_BACKBONE, TINY_TEXT
 

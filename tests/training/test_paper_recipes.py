@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from motioncraft.checkpoints import load_lightning_checkpoint
+from motioncraft.cli.train import run
 from motioncraft.data.converters import beat2, finedance, humanml3d
 from motioncraft.testing.source_layouts import (
     KnownMotion,
@@ -25,7 +26,6 @@ from motioncraft.testing.source_layouts import (
     write_finedance_source,
     write_humanml3d_source,
 )
-from motioncraft.training.lightning_cli import run
 
 KIT = "./pose_data/KIT/3/kick_high_left02_poses.npy"
 CMU = "./pose_data/CMU/01/01_01_poses.npy"

@@ -26,7 +26,7 @@ def test_the_quick_start_fit_prints_steps_and_no_noise(tmp_path: Path) -> None:
     args = ["--recipe", "t2m/quickstart-synth", f"data.data_dir={data}", "data.batch_size=4", "seed_everything=0",
             f"trainer.default_root_dir={tmp_path / 'run'}", "trainer.max_steps=4", "trainer.val_check_interval=2",
             "trainer.log_every_n_steps=1", *tiny]
-    script = f"from motioncraft.training.lightning_cli import run\nraise SystemExit(run('fit', {args!r}))\n"
+    script = f"from motioncraft.cli.train import run\nraise SystemExit(run('fit', {args!r}))\n"
     result = subprocess.run([sys.executable, "-W", "default", "-c", script], capture_output=True, text=True,
                             timeout=600, env={**os.environ, "COLUMNS": "100"})
     out = result.stdout + result.stderr

@@ -17,10 +17,10 @@ import yaml
 from safetensors.torch import load_file
 
 from motioncraft.checkpoints import load_lightning_checkpoint
+from motioncraft.cli.train import run
 from motioncraft.data.store import DatasetWriter
 from motioncraft.motion.layout import FRAME_DIM, SLICES
 from motioncraft.training import TextToMotionTraining
-from motioncraft.training.lightning_cli import run
 
 from .conftest import TINY_BACKBONE, TINY_TEXT
 

@@ -26,9 +26,9 @@ from motioncraft.cli.parsing import CommandParser
 COMMANDS: Mapping[str, tuple[str, str]] = MappingProxyType(
     {
         "quickstart": ("motioncraft.cli.quickstart", "build the synthetic dataset, train, and generate examples (CPU minutes)"),
-        "fit": ("motioncraft.training.lightning_cli:fit", "train a model from a recipe (LightningCLI fit)"),
-        "validate": ("motioncraft.training.lightning_cli:validate", "evaluate a recipe's model on the validation split"),
-        "test": ("motioncraft.training.lightning_cli:test", "evaluate a recipe's model on the test split"),
+        "fit": ("motioncraft.cli.train:fit", "train a model from a recipe (LightningCLI fit)"),
+        "validate": ("motioncraft.cli.train:validate", "evaluate a recipe's model on the validation split"),
+        "test": ("motioncraft.cli.train:test", "evaluate a recipe's model on the test split"),
         "generate": ("motioncraft.cli.generate", "generate motion from text, speech and/or music with a trained model"),
         "export": ("motioncraft.cli.export", "convert a motion file to mc/AMASS/BEAT2 npz, BVH or glTF (with fingers)"),
         "render": ("motioncraft.cli.render", "render a motion to an MP4 (with sound) or GIF preview"),

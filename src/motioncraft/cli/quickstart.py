@@ -62,7 +62,7 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
 
         build_synth(data, seed=args.seed, progress=True)
 
-    from motioncraft.training.lightning_cli import run
+    from motioncraft.cli.train import run
 
     common = [f"data.data_dir={data}", f"seed_everything={args.seed}"]
     model = runs / "t2m" / "model"

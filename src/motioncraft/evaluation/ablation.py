@@ -196,7 +196,7 @@ def train_row(
     logs and checkpoints land under ``run_dir`` when the recipe places them under ``${trainer.default_root_dir}``.
     """
     from motioncraft.io.atomic import atomic_write_text
-    from motioncraft.training.lightning_cli import run
+    from motioncraft.training.lightning_cli import execute
 
     run_dir = Path(run_dir).resolve()
     steps = int(max_steps or row.max_steps)
@@ -215,15 +215,13 @@ def train_row(
         return model_dir, False
     atomic_write_text(copy, text)
     args = [
-        "--recipe",
-        str(copy),
         f"data.init_args.data_dir={Path(data).resolve()}",
         f"trainer.default_root_dir={run_dir}",
         f"trainer.max_steps={steps}",
         *overrides,
     ]
-    log(f"{row.name}: motioncraft fit {' '.join(args)}")
-    run("fit", args, registry=registry)
+    log(f"{row.name}: motioncraft fit --recipe {copy} {' '.join(args)}")
+    execute("fit", str(copy), args, registry=registry)
     if _model_steps(model_dir) is None:
         raise ConfigError(
             f"training row {row.name!r} wrote no model bundle; its recipe needs the motioncraft.training.ExportModel "

@@ -130,70 +130,45 @@ def _count_steps(recipe: dict[str, Any]) -> None:
             callback["class_path"] = _PROGRESS_BARS[callback["class_path"]]
 
 
-def fit(argv: list[str], *, registry: Registry | None = None) -> int:
-    """``motioncraft fit``: train."""
-    return run("fit", argv, registry=registry)
+def execute(
+    subcommand: str,
+    recipe_name: str,
+    overrides: list[str],
+    *,
+    allow_any_class: bool = False,
+    ckpt_path: str | None = None,
+    print_config: bool = False,
+    registry: Registry | None = None,
+) -> int:
+    """Run the trainer's ``subcommand`` (``fit``/``validate``/``test``) on a recipe with ``overrides`` merged on top.
 
-
-def validate(argv: list[str], *, registry: Registry | None = None) -> int:
-    """``motioncraft validate``: one pass over the validation split."""
-    return run("validate", argv, registry=registry)
-
-
-def test(argv: list[str], *, registry: Registry | None = None) -> int:
-    """``motioncraft test``: one pass over the test split."""
-    return run("test", argv, registry=registry)
-
-
-def run(subcommand: str, argv: list[str], *, registry: Registry | None = None) -> int:
-    """Parse MotionCraft's own flags, then run the trainer's ``subcommand`` on the recipe.
-
-    ``registry`` is the command's plugin registry (default: discovered once here).
+    ``recipe_name``: a recipe name or a .yaml path; ``overrides``: ``key=value`` or ``--key value`` tokens;
+    ``registry``: the command's plugin registry (default: discovered once here). The command-line front end is
+    :mod:`motioncraft.cli.train`.
     """
-    from motioncraft.cli.parsing import CommandParser
-
-    parser = CommandParser(
-        prog=f"motioncraft {subcommand}",
-        description=f"Run Lightning's '{subcommand}' on a recipe. Extra arguments are overrides: "
-        "key=value (e.g. trainer.max_steps=100 model.lr=1e-4 data.data_dir=data/synth) or --key value. "
-        "They are merged before the recipe's ${...} interpolations are resolved, so "
-        "trainer.default_root_dir=DIR moves every ${trainer.default_root_dir}/... path.",
-        epilog="Any LightningCLI option also works, e.g. --trainer.strategy=ddp --trainer.devices=2. "
-        "'motioncraft recipes ls' lists the recipes.",
-        add_help=True,
-    )
-    parser.add_argument("--recipe", required=True, help="recipe name (see 'motioncraft recipes ls') or a .yaml path")
-    parser.add_argument("--ckpt-path", default=None,
-                        help="checkpoint to resume from, or 'last' for the run's latest checkpoint")
-    parser.add_argument("--allow-any-class", action="store_true",
-                        help="let the recipe instantiate classes from packages outside the allow-list")
-    parser.add_argument("--print-config", action="store_true",
-                        help="print the configuration (overrides merged, interpolations resolved) and exit")
-    args, rest = parser.parse_known_args(argv)
-
     if registry is None:
         from motioncraft.plugins.registry import Registry
 
         registry = Registry.discover()
-    path, recipe = prepare_recipe(args.recipe, allow_any_class=args.allow_any_class, registry=registry)
-    overrides = translate_overrides(rest)
-    if not args.allow_any_class:
+    path, recipe = prepare_recipe(recipe_name, allow_any_class=allow_any_class, registry=registry)
+    overrides = translate_overrides(list(overrides))
+    if not allow_any_class:
         allowed = allowed_packages(registry)
         for token in overrides:
             if "class_path" in token:
                 value = token.split("=", 1)[1] if "=" in token else ""
                 if value and value.split(".", 1)[0] not in allowed:
                     raise ConfigError(f"override {token!r} names a class outside the allowed packages")
-    if args.print_config:
+    if print_config:
         overrides.append("--print_config")
-    if args.ckpt_path is not None and args.ckpt_path not in LIGHTNING_CKPT_NAMES and not args.ckpt_path.startswith(
+    if ckpt_path is not None and ckpt_path not in LIGHTNING_CKPT_NAMES and not ckpt_path.startswith(
         "registry"
     ):
         from motioncraft.checkpoints import load_lightning_checkpoint
 
         # a missing, corrupt or pickle-carrying file is a one-line error here, not a crash inside Lightning
-        load_lightning_checkpoint(args.ckpt_path, mmap=True)
-    _make_cli(recipe, overrides, source=path, subcommand=subcommand, ckpt_path=args.ckpt_path, registry=registry)
+        load_lightning_checkpoint(ckpt_path, mmap=True)
+    _make_cli(recipe, overrides, source=path, subcommand=subcommand, ckpt_path=ckpt_path, registry=registry)
     return 0
 
 

@@ -110,7 +110,7 @@ def test_builds_every_convention_with_captions_audio_and_splits(built):
 
 def test_the_readmes_own_data_commands_work_as_written(built, tmp_path, capsys):
     """README "Train on your own motions": build (above), info, fit t2m, generate, fit the speech branch, generate."""
-    from motioncraft.training.lightning_cli import run
+    from motioncraft.cli.train import run
 
     _, out = built
     assert data_cli("info", str(out)) == 0
