@@ -169,3 +169,11 @@ def test_resuming_into_another_size_is_a_config_error(tmp_path, tiny_dataset):
     bigger = json.dumps({**TINY_BACKBONE, "num_layers": 2})
     with pytest.raises(ConfigError, match="another model size or layout"):
         run("fit", ["--recipe", str(recipe), "--ckpt_path", "last", f"model.backbone={bigger}", "trainer.max_steps=6"])
+
+
+def test_enable_progress_bar_false_drops_the_recipes_progress_bar(tmp_path):
+    # Lightning refuses a progress-bar callback with enable_progress_bar=False; the override means "no bar"
+    cli = validate_recipe("t2m/tiny-synth", ["trainer.enable_progress_bar=false", "model.text_backend=minilm",
+                                             f"trainer.default_root_dir={tmp_path}"])  # fmt: skip
+    assert cli.trainer.progress_bar_callback is None
+    assert not [c for c in cli.trainer.callbacks if "ProgressBar" in type(c).__name__]

@@ -215,6 +215,10 @@ def _make_cli(
             self.config = parser.parse_args(args, namespace=recipe_config)
 
         def before_instantiate_classes(self) -> None:
+            trainer = self.config["trainer"]
+            if trainer.get("enable_progress_bar") is False and trainer.get("callbacks"):
+                # a recipe's progress bar next to enable_progress_bar=false is not a contradiction: drop the bar
+                trainer["callbacks"] = [c for c in trainer["callbacks"] if "ProgressBar" not in str(c.get("class_path"))]
             if registry is None:
                 return
             from motioncraft.training.control import ControlTraining
