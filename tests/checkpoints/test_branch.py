@@ -15,6 +15,7 @@ from motioncraft.models import BackboneConfig
 from motioncraft.models.control_branch import ControlBranch
 from motioncraft.models.text_to_motion import TextToMotionModel
 from motioncraft.plugins.registry import Registry
+from motioncraft.plugins.spec import PLUGIN_API_VERSION
 from motioncraft.testing.models import TINY_BACKBONE, TINY_ENCODER, TINY_TEXT, randomize
 
 BACKBONE, TEXT, ENCODER = dict(TINY_BACKBONE), dict(TINY_TEXT), dict(TINY_ENCODER)
@@ -71,7 +72,7 @@ def test_round_trip_is_exact_and_records_what_rebuilds_it(base, tmp_path, name):
     config = json.loads((tmp_path / "b" / BRANCH_CONFIG).read_text())
     spec = SPECS[name]
     assert config["modality"] == name
-    assert config["plugin"]["distribution"] == f"motioncraft-{name}" and config["plugin"]["api_version"] == 1
+    assert config["plugin"]["distribution"] == f"motioncraft-{name}" and config["plugin"]["api_version"] == PLUGIN_API_VERSION
     assert config["backbone_id"] == state_fingerprint(base.backbone)
     assert (config["num_blocks"], config["cond_dim"]) == (branch.num_blocks, 8)
     assert config["encoder"]["class"] == spec.encoder_ref
@@ -131,6 +132,17 @@ def test_other_plugin_api_version_is_refused(base, tmp_path):
     path.write_text(json.dumps(config))
     with pytest.raises(PluginError, match="plugin API version 99"):
         load_branch(tmp_path / "b", base)
+
+
+def test_branch_saved_under_plugin_api_1_still_loads(base, tmp_path):
+    branch = trained_branch(base)
+    save(branch, tmp_path / "b", base)
+    path = tmp_path / "b" / BRANCH_CONFIG
+    config = json.loads(path.read_text())
+    config["plugin"]["api_version"] = 1  # API 2 changed what a spec says, not a branch's weights
+    path.write_text(json.dumps(config))
+    loaded = load_branch(tmp_path / "b", base)
+    assert all(torch.equal(a, b) for a, b in zip(loaded.state_dict().values(), branch.state_dict().values(), strict=True))
 
 
 def test_existing_branch_is_kept_without_overwrite(base, tmp_path):

@@ -13,13 +13,14 @@ import torch
 from motioncraft.checkpoints import save_model
 from motioncraft.data.store import DatasetWriter, MotionStore
 from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
-from motioncraft.errors import ConfigError
+from motioncraft.errors import ConfigError, PluginError
 from motioncraft.evaluation.evaluator import DatasetId, TextMotionEvaluator, dataset_id, save_evaluator
 from motioncraft.evaluation.report import RESULTS_JSON, RESULTS_MD, write_results
 from motioncraft.evaluation.runner import EvalSettings, batch_seed, evaluate, summarize
 from motioncraft.models.config import BackboneConfig
 from motioncraft.models.text_to_motion import TextToMotionModel
 from motioncraft.motion.layout import FRAME_DIM, SLICES
+from motioncraft.plugins.registry import Registry
 
 #: the brief's tiny sizes: a 1-layer backbone, a 1-layer evaluator, MiniLM text for both
 TINY_BACKBONE = {
@@ -343,8 +344,18 @@ def test_summaries_are_student_t_intervals():
 
 
 def test_settings_are_validated():
-    with pytest.raises(ConfigError, match="unknown task"):
-        EvalSettings(task="x2y")
+    from motioncraft_music.spec import SPEC as MUSIC
+    from motioncraft_speech.spec import SPEC as SPEECH
+
+    registry = Registry.from_specs([SPEECH, MUSIC])
+    with pytest.raises(ConfigError, match="unknown task 'x2y'; expected one of t2m, m2d, s2g"):
+        EvalSettings(task="x2y").resolve(registry)
+    with pytest.raises(PluginError, match="no installed plugin provides modality 'smell'"):
+        EvalSettings(modality="smell").resolve(registry)
+    with pytest.raises(ConfigError, match="task 'm2d' does not go with modality 'speech'"):
+        EvalSettings(task="m2d", modality="speech").resolve(registry)
+    # a task name is an alias of its modality
+    assert EvalSettings(task="s2g").resolve(registry) == EvalSettings(modality="speech").resolve(registry)
     with pytest.raises(ConfigError, match="repeats"):
         EvalSettings(repeats=0)
     with pytest.raises(ConfigError, match="max_samples"):

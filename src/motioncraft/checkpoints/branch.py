@@ -29,7 +29,7 @@ from motioncraft import __version__
 from motioncraft.checkpoints.bundle import load_state_strict, state_fingerprint
 from motioncraft.checkpoints.files import FolderFormat, read_json_config, read_weights, write_folder
 from motioncraft.errors import ConfigError, InputFileError, OutputExistsError, PluginError
-from motioncraft.plugins.spec import PLUGIN_API_VERSION
+from motioncraft.plugins.spec import PLUGIN_API_VERSION, SUPPORTED_API_VERSIONS
 
 BRANCH_CONFIG = "branch.json"
 BRANCH_WEIGHTS = "branch.safetensors"
@@ -135,10 +135,10 @@ def load_branch(
     modality = str(config["modality"])
     plugin = config["plugin"]
     dist = plugin.get("distribution")
-    if plugin.get("api_version") != PLUGIN_API_VERSION:
+    if plugin.get("api_version") not in SUPPORTED_API_VERSIONS:  # API 2 changed the spec's data, not the weights
         raise PluginError(
-            f"branch was saved with plugin API version {plugin.get('api_version')}; this MotionCraft implements "
-            f"{PLUGIN_API_VERSION}",
+            f"branch was saved with plugin API version {plugin.get('api_version')}; this MotionCraft reads "
+            f"{', '.join(map(str, SUPPORTED_API_VERSIONS))}",
             path=config_path,
         )
     spec = _installed_spec(modality, dist, plugin.get("version"), registry, config_path)

@@ -1,8 +1,8 @@
 """``motioncraft eval --model DIR [--branch DIR ...] --evaluator DIR --data DIR --out DIR``: score a model on MC-Bench.
 
 Generates over a dataset split and computes every metric of the task (T2M: R-Precision top-1/2/3, FID,
-Diversity, MM-Dist; S2G: FID_H, FID_B, Face L2, Beat Align, Diversity; M2D: FID_H, FID_B, Diversity, Beat Align)
-for each repeat, and the motion-sanity metrics of every task (root travel, root step and jitter, body angular
+Diversity, MM-Dist; --modality NAME: the metrics the installed NAME plugin's spec names, from FID_H, FID_B,
+Diversity, Face L2 and Beat Align, plus its own metrics) for each repeat, and the motion-sanity metrics of every task (root travel, root step and jitter, body angular
 speed, joint jerk, foot skating, ground penetration, motion energy against the ground truth; t2m: root travel per
 action), then writes ``results.json`` and ``results.md`` (mean ± 95% confidence interval, Student's t, with the
 ground-truth row and the sample count of every figure) into ``--out``. ``--sanity-only`` scores only the
@@ -17,9 +17,13 @@ import sys
 import typing
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from motioncraft.cli.errors import PROG, run_guarded
 from motioncraft.cli.parsing import ConfigErrorParser
+
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.plugins.registry import Registry
 
 NAME = f"{PROG} eval"
 
@@ -46,16 +50,22 @@ def add_protocol_arguments(
     group.add_argument("--precision", default="fp32", choices=["fp32", "bf16"],
                        help="generation precision: bf16 = bfloat16 autocast (default fp32)")
     group.add_argument("--guidance-form", default=DEFAULT_GUIDANCE_FORM, choices=list(GUIDANCE_FORMS),
-                       help=f"s2g/m2d: how text and the control are guided together (default {DEFAULT_GUIDANCE_FORM})")
+                       help=f"--modality: how text and the control are guided together (default {DEFAULT_GUIDANCE_FORM})")
     parser.add_argument("--overwrite", action="store_true", help=overwrite_help)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(registry: Registry | None = None) -> argparse.ArgumentParser:
+    """The parser; its epilog lists the tasks of ``registry`` (default: the installed plugins)."""
     from motioncraft.evaluation.runner import TASKS
     from motioncraft.evaluation.sanity import sanity_metrics
+    from motioncraft.plugins.registry import Registry
 
-    tasks = "\n".join(f"  {name:<4} {spec.title}: {', '.join(spec.metrics)}" for name, spec in TASKS.items())
+    registry = registry if registry is not None else Registry.discover()
+    rows = [("t2m", "", TASKS["t2m"].title, TASKS["t2m"].metrics)]
+    rows += [(spec.task_name, f"--modality {spec.name}", spec.task_title, (*spec.metrics, *spec.metric_refs))
+             for spec in registry.specs().values()]
+    tasks = "\n".join(f"  {name:<4} {flag:<20} {title}: {', '.join(metrics)}" for name, flag, title, metrics in rows)
     tasks += f"\n  every task also: motion sanity ({', '.join(sanity_metrics(None))}; travel_ratio: t2m only)"
     parser = ConfigErrorParser(
         prog=NAME,
@@ -71,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="DIR",
-        help="control branch folder (repeatable); s2g needs a speech branch, m2d a music one",
+        help="control branch folder (repeatable); --modality NAME needs a branch trained with the NAME plugin",
     )
     parser.add_argument(
         "--evaluator",
@@ -81,21 +91,32 @@ def build_parser() -> argparse.ArgumentParser:
         help="text-motion evaluator folder (needed by t2m unless --sanity-only; trained on the same dataset)",
     )
     parser.add_argument("--data", type=Path, required=True, metavar="DIR", help="built dataset folder")
-    parser.add_argument("--task", default="t2m", choices=list(TASKS), help="t2m (default), s2g or m2d")
+    parser.add_argument(
+        "--modality",
+        default=None,
+        metavar="NAME",
+        help="score the task of this installed modality (its spec's metrics, windows and beats; see below)",
+    )
+    parser.add_argument(
+        "--task",
+        default="t2m",
+        metavar="NAME",
+        help="t2m (default), or the task name of an installed modality as an alias of --modality (listed below)",
+    )
     parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for results.json/.md")
     parser.add_argument("--label", default="MotionCraft", help="the model's row name in the tables")
     parser.add_argument(
         "--text-only",
         action="store_true",
-        help="s2g/m2d: generate from the captions only, without the control branch (the branch's reference row)",
+        help="--modality: generate from the captions only, without the control branch (the branch's reference row)",
     )
     parser.add_argument(
         "--sanity-only",
         action="store_true",
         help="score only the motion-sanity metrics (no --evaluator needed, also for t2m)",
     )
-    parser.add_argument("--window", type=int, default=None, help="s2g/m2d window in frames (default 64 / 120)")
-    parser.add_argument("--stride", type=int, default=None, help="s2g/m2d window stride (default 64 / 30)")
+    parser.add_argument("--window", type=int, default=None, help="--modality: window in frames (default: its spec's)")
+    parser.add_argument("--stride", type=int, default=None, help="--modality: window stride (default: its spec's)")
     add_protocol_arguments(parser)
     return parser
 
@@ -162,6 +183,7 @@ def main(argv: list[str]) -> int:
     settings = settings_from_args(
         args,
         task=args.task,
+        modality=args.modality,
         label=args.label,
         window=args.window,
         stride=args.stride,
@@ -170,7 +192,8 @@ def main(argv: list[str]) -> int:
     )
     check_outputs(args.out, overwrite=args.overwrite)  # before loading anything: fail fast
     pipeline = MotionCraft.load(args.model, args.branch, device=args.device)
-    with progress_bar(f"{settings.task}: GT + {settings.repeats} repeats", enabled=not args.no_progress) as tick:
+    name = settings.modality or settings.task
+    with progress_bar(f"{name}: GT + {settings.repeats} repeats", enabled=not args.no_progress) as tick:
         results = evaluate(pipeline, args.data, settings, evaluator=args.evaluator, progress=tick)
     json_path, md_path = write_results(results, args.out, overwrite=args.overwrite)
     if results["metrics"]:

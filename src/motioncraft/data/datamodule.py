@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import lightning as L
 import numpy as np
@@ -14,10 +14,14 @@ from torch.utils.data import ConcatDataset, DataLoader, Dataset, DistributedSamp
 
 from motioncraft.data.stats import Normalizer, Stats
 from motioncraft.data.store import SPLITS, MotionStore
-from motioncraft.data.windows import FixedWindows, TextMotionWindows, collate
+from motioncraft.data.windows import FixedWindows, TextMotionWindows, collate, modality_windows
 from motioncraft.errors import ConfigError
 
-Task = Literal["t2m", "s2g", "m2d"]
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.plugins.spec import ModalitySpec
+
+#: the text-to-motion task: crops of whole sequences, no condition modality
+TEXT_TASK = "t2m"
 #: How training items are drawn (see :class:`MotionDataModule`).
 Sampling = Literal["items", "sequence", "frame", "weighted"]
 SAMPLING_MODES: tuple[str, ...] = ("items", "sequence", "frame", "weighted")
@@ -34,20 +38,16 @@ class DatasetWeight:
     rate: float
     per: Literal["sequence", "frame"] = "sequence"
 
-#: Per task: the condition modality it needs and its default (window, stride) (DESIGN.md §6).
-TASK_DEFAULTS: dict[str, tuple[str | None, int, int]] = {
-    "t2m": (None, 64, 64),
-    "s2g": ("speech", 64, 64),
-    "m2d": ("music", 120, 30),
-}
-
 
 class MotionDataModule(L.LightningDataModule):
     """Batches from one or several built datasets (``data_dir``; several are concatenated, as in the paper's Mix).
 
-    ``t2m`` crops ``[min_frames, max_frames]`` frames per sequence; ``s2g``/``m2d`` cut fixed windows
-    (``window``/``stride``, default 64/64 for speech and 120/30 for music) with the features of ``modality``
-    (default speech / music). Batches are dicts, see :func:`motioncraft.data.windows.collate`. With several
+    Without ``modality`` it crops ``[min_frames, max_frames]`` frames per sequence (text-to-motion). With
+    ``modality`` (an installed plugin's name) it cuts fixed windows with that modality's features, through the
+    dataset adapter of its spec (``dataset_ref``), ``window``/``stride`` defaulting to the spec's. ``task`` is
+    kept as an alias: ``t2m``, or the task name a modality's spec declares (``task: s2g`` is ``modality:
+    speech``); next to ``modality`` it changes nothing. Batches are dicts, see
+    :func:`motioncraft.data.windows.collate`. With several
     datasets the statistics of their union are used (exact; :meth:`Stats.combine`).
 
     On one device the training order and every item's random crop depend only on ``seed`` and the epoch
@@ -61,7 +61,7 @@ class MotionDataModule(L.LightningDataModule):
     def __init__(
         self,
         data_dir: str | list[str],
-        task: Task = "t2m",
+        task: str | None = None,
         batch_size: int = 32,
         num_workers: int = 0,
         min_frames: int = 40,
@@ -77,23 +77,24 @@ class MotionDataModule(L.LightningDataModule):
         weights: Mapping[str, float | DatasetWeight] | None = None,
     ):
         super().__init__()
-        if task not in TASK_DEFAULTS:
-            raise ConfigError(f"unknown task {task!r}; expected one of {', '.join(TASK_DEFAULTS)}")
+        spec = _modality_spec(task, modality)
         if batch_size < 1 or num_workers < 0:
             raise ConfigError(f"need batch_size >= 1 and num_workers >= 0, got {batch_size} and {num_workers}")
         dirs = [data_dir] if isinstance(data_dir, str | Path) else list(data_dir)
         if not dirs:
             raise ConfigError("data_dir must name at least one dataset folder")
-        default_modality, default_window, default_stride = TASK_DEFAULTS[task]
         self.data_dirs = [Path(d) for d in dirs]
-        self.task = task
+        #: the task name (``t2m`` or the modality's, for messages)
+        self.task = TEXT_TASK if spec is None else spec.task_name
         self.batch_size = batch_size
         self.num_workers = num_workers
         self.min_frames = min_frames
         self.max_frames = max_frames
+        self.spec = spec
+        self.modality = None if spec is None else spec.name
+        default_window, default_stride = (64, 64) if spec is None else (spec.window, spec.stride)
         self.window = default_window if window is None else window
         self.stride = default_stride if stride is None else stride
-        self.modality = modality or default_modality
         self.seed = seed
         self.persistent_workers = (
             num_workers > 0 if persistent_workers is None else persistent_workers and num_workers > 0
@@ -161,12 +162,15 @@ class MotionDataModule(L.LightningDataModule):
     def _make(self, split: str) -> Dataset:
         parts: list[Dataset] = []
         for store in self.stores:
-            if self.modality is None:
+            if self.spec is None:
                 ds: Dataset = TextMotionWindows(
                     store, split, self.min_frames, self.max_frames, normalizer=self.normalizer
                 )
             else:
-                ds = FixedWindows(store, split, self.modality, self.window, self.stride, normalizer=self.normalizer)
+                adapter = None if self.spec.dataset_ref is None else self.spec.load_dataset_adapter()
+                ds = modality_windows(
+                    store, split, self.spec.name, self.window, self.stride, adapter=adapter, normalizer=self.normalizer
+                )
             parts.append(ds)
         return parts[0] if len(parts) == 1 else ConcatDataset(parts)
 
@@ -374,6 +378,24 @@ class SeededItems(Dataset):
             return self.dataset[index]
         finally:
             torch.set_rng_state(state)
+
+
+def _modality_spec(task: str | None, modality: str | None) -> ModalitySpec | None:
+    """The spec of the modality asked for by ``modality`` or by a modality's ``task`` alias (None: text only)."""
+    if modality is None and task in (None, TEXT_TASK):
+        return None
+    from motioncraft.plugins.registry import Registry
+
+    registry = Registry.discover()
+    if modality is not None:
+        return registry.get(modality)  # PluginError with the install hint
+    by_task = {spec.task_name: spec for spec in registry.specs().values()}
+    if task in by_task:
+        return by_task[task]
+    if isinstance(task, str) and task in registry.specs():
+        return registry.get(task)
+    known = ", ".join([TEXT_TASK, *sorted(by_task)])
+    raise ConfigError(f"unknown task {task!r}; expected one of {known}, or name the features with modality: NAME")
 
 
 def _dataset_weight(name: str, value: Any) -> DatasetWeight:

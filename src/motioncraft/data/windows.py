@@ -19,7 +19,7 @@ DataLoader worker and Lightning's ``seed_everything`` seeds globally; evaluation
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -202,7 +202,7 @@ class ModalityWindows(FixedWindows):
 
     The dataset adapter a plugin's spec names in ``dataset_ref`` subclasses it and sets the class attributes
     ``modality``, ``default_window`` and ``default_stride``; ``window``/``stride`` left as None take them.
-    ``MotionDataModule(task=..., modality=...)`` cuts the same windows from the recipe's window settings.
+    ``MotionDataModule(modality=...)`` and ``motioncraft eval`` cut their windows with it (:func:`modality_windows`).
     """
 
     modality: ClassVar[str]
@@ -225,6 +225,31 @@ class ModalityWindows(FixedWindows):
         super().__init__(
             store, split, self.modality, window, stride, train=train, normalizer=normalizer, normalize=normalize
         )
+
+
+def modality_windows(
+    store: MotionStore,
+    split: str,
+    modality: str,
+    window: int,
+    stride: int,
+    *,
+    adapter: Callable[..., Any] | None = None,
+    train: bool | None = None,
+    normalizer: Normalizer | None = None,
+    normalize: bool = True,
+) -> FixedWindows:
+    """The fixed windows of ``modality``: cut by the plugin's dataset ``adapter`` (its spec's ``dataset_ref``,
+    called ``adapter(store, split, window, stride, train=, normalizer=, normalize=)``) or, without one, by
+    :class:`FixedWindows`. :class:`ConfigError` when the adapter returns something else than such windows."""
+    if adapter is None:
+        return FixedWindows(store, split, modality, window, stride, train=train, normalizer=normalizer,
+                            normalize=normalize)
+    ds = adapter(store, split, window, stride, train=train, normalizer=normalizer, normalize=normalize)
+    if not isinstance(ds, FixedWindows) or modality not in ds.modalities:
+        name = getattr(adapter, "__qualname__", repr(adapter))
+        raise ConfigError(f"the dataset adapter {name} of modality {modality!r} must return FixedWindows of {modality!r}")
+    return ds
 
 
 def collate(items: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

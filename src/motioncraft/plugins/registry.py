@@ -26,7 +26,7 @@ from types import MappingProxyType
 from typing import Any, Protocol
 
 from motioncraft.errors import PluginError
-from motioncraft.plugins.spec import PLUGIN_API_VERSION, ModalitySpec, resolve_ref
+from motioncraft.plugins.spec import SUPPORTED_API_VERSIONS, ModalitySpec, resolve_ref
 
 ENTRY_POINT_GROUP = "motioncraft.modalities"
 #: set to 1 (or true/yes/on) to skip entry-point discovery entirely
@@ -209,7 +209,8 @@ def get_modality(name: str, *, env: Mapping[str, str] | None = None) -> Modality
 def diagnose(record: PluginRecord) -> list[Check]:
     """Check one plugin deeply: entry point, then import every ref of its spec and look for its recipes.
 
-    Unlike discovery this imports the plugin's heavy modules (extractor, encoder, dataset adapter).
+    Unlike discovery this imports the plugin's heavy modules (extractor, encoder, dataset adapter, beat reader,
+    metrics).
     """
     if record.spec is None:
         return [Check("entry point", False, f"{record.value}: {record.error}")]
@@ -220,6 +221,10 @@ def diagnose(record: PluginRecord) -> list[Check]:
     checks.append(_check_ref("encoder", spec.encoder_ref, inspect.isclass, "is not a class"))
     if spec.dataset_ref is not None:
         checks.append(_check_ref("dataset", spec.dataset_ref, callable, "is not callable"))
+    if spec.beats_ref is not None:
+        checks.append(_check_ref("beat reader", spec.beats_ref, callable, "is not callable"))
+    for ref in spec.metric_refs:
+        checks.append(_check_ref("metric", ref, _is_metric_class, "is not a torchmetrics.Metric class"))
     if spec.recipes is not None:
         checks.append(_check_recipes(spec))
     return checks
@@ -261,7 +266,7 @@ def _record(
         problems = [f"spec cannot be validated ({_describe(exc)})"]
     if obj.name != name:
         problems.insert(0, f"entry point name {name!r} differs from the spec's name {obj.name!r}")
-    if obj.api_version != PLUGIN_API_VERSION:
+    if obj.api_version not in SUPPORTED_API_VERSIONS:
         return replace(base, spec=obj, status=PluginStatus.INCOMPATIBLE, error="; ".join(problems))
     if problems:
         return replace(base, spec=obj, status=PluginStatus.INVALID, error="; ".join(problems))
@@ -296,6 +301,12 @@ def _check_ref(label: str, ref: str, predicate: Callable[[Any], bool], failure: 
     if not predicate(obj):
         return Check(label, False, f"{ref} {failure} ({type(obj).__name__})")
     return Check(label, True, ref)
+
+
+def _is_metric_class(obj: Any) -> bool:
+    from torchmetrics import Metric
+
+    return inspect.isclass(obj) and issubclass(obj, Metric)
 
 
 def _check_recipes(spec: ModalitySpec) -> Check:

@@ -7,7 +7,6 @@ import torch
 from motioncraft.evaluation.metrics import (
     BeatAlignmentScore,
     beat_alignment_scores,
-    beats_from_music_features,
     beats_from_times,
     kinematic_beats,
 )
@@ -68,11 +67,7 @@ def test_padding_does_not_change_a_sequence_score():
     assert padded.item() == pytest.approx(alone.item(), rel=1e-12)
 
 
-def test_music_beats_from_features_and_times():
-    feats = torch.zeros(1, 20, 35)
-    feats[0, [3, 9], -1] = 1.0
-    feats[0, 5, 33] = 1.0  # onset peak channel, not a beat
-    assert beats_from_music_features(feats)[0].nonzero().flatten().tolist() == [3, 9]
+def test_beats_from_times():
     from_times = beats_from_times([[0.1, 0.3, 5.0]], num_frames=20)
     assert from_times[0].nonzero().flatten().tolist() == [3, 9]
 

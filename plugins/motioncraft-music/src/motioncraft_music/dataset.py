@@ -2,17 +2,15 @@
 
 :class:`MusicWindows` is the core's :class:`~motioncraft.data.windows.ModalityWindows` with the music
 modality and the paper's M2D windows (120 frames, stride 30: 4 s clips overlapping by 3 s, FineDance's
-setting). ``MotionDataModule(task="m2d")`` builds the same windows; this class is what the plugin spec's
-``dataset_ref`` names, for code that works from a spec.
+setting). The window and stride live in :mod:`motioncraft_music.spec`; the spec's ``dataset_ref``
+names this class, and ``MotionDataModule(modality="music")`` and ``motioncraft eval --modality music`` cut
+their windows with it.
 """
 
 from __future__ import annotations
 
 from motioncraft.data.windows import ModalityWindows
-
-#: the paper's M2D window and stride, in motion frames (30 fps)
-WINDOW = 120
-STRIDE = 30
+from motioncraft_music.spec import STRIDE, WINDOW
 
 
 class MusicWindows(ModalityWindows):

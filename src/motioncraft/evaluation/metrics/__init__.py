@@ -6,7 +6,6 @@ from motioncraft.evaluation.metrics.beat_alignment import (
     BODY_JOINTS,
     BeatAlignmentScore,
     beat_alignment_scores,
-    beats_from_music_features,
     beats_from_times,
     kinematic_beats,
 )
@@ -42,7 +41,6 @@ __all__ = [
     "RootStep",
     "RootTravel",
     "beat_alignment_scores",
-    "beats_from_music_features",
     "beats_from_times",
     "diversity",
     "frechet_distance",

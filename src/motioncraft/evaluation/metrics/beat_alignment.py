@@ -7,11 +7,11 @@ Following Bailando's ``calc_dance_beat`` / ``beat_align_score`` (Li et al. 2022;
   edges, truncated at 4 σ);
 * kinematic beats are the strict local minima of the smoothed speed (``argrelextrema(s, np.less)``: the
   first and last values never count);
-* music beats are the frames ``t < F − 1`` of the beat one-hot (the last column of the 35-dim music
-  features at 30 fps) or frames from beat times (:func:`beats_from_times`);
-* the score of a sequence is the mean over its MUSIC beats of ``exp(−d² / (2 σ²))``, ``d`` the distance in
+* the signal's beats (the music's, or the beats a modality plugin's beat reader finds in its condition) are
+  the frames ``t < F − 1`` of a beat mask, e.g. from beat times (:func:`beats_from_times`);
+* the score of a sequence is the mean over its SIGNAL beats of ``exp(−d² / (2 σ²))``, ``d`` the distance in
   frames to the nearest KINEMATIC beat, ``σ = 3`` frames (Bailando's ``/ 2 / 9``); the metric is the mean
-  over sequences. A sequence without music beats is skipped and counted; one without kinematic beats
+  over sequences. A sequence without signal beats is skipped and counted; one without kinematic beats
   scores 0.
 
 Both ``smoothing`` and ``sigma`` are in motion frames of the data (30 fps here). Bailando's AIST++ code
@@ -32,7 +32,6 @@ __all__ = [
     "BODY_JOINTS",
     "BeatAlignmentScore",
     "beat_alignment_scores",
-    "beats_from_music_features",
     "beats_from_times",
     "gaussian_smooth",
     "kinematic_beats",
@@ -41,16 +40,7 @@ __all__ = [
 #: SMPL-X joints whose speed defines kinematic beats: the 22 body joints (pelvis..wrists), the SMPL-X
 #: counterpart of Bailando's 24 SMPL joints without the finger tips, jaw and eyes
 BODY_JOINTS: tuple[int, ...] = tuple(range(22))
-#: column of the beat one-hot in the music features (``motioncraft_music.features.BEAT``)
-MUSIC_BEAT_CHANNEL = -1
 _FAR = 1e9
-
-
-def beats_from_music_features(features: Tensor, channel: int = MUSIC_BEAT_CHANNEL) -> Tensor:
-    """``(B, T)`` bool music beats from ``(B, T, C)`` music features (one frame per motion frame)."""
-    if features.dim() != 3:
-        raise ValueError(f"expected (B, T, C) music features, got {tuple(features.shape)}")
-    return features[..., channel] > 0.5
 
 
 def beats_from_times(times: Sequence[Sequence[float]], num_frames: int, fps: float = FPS) -> Tensor:
@@ -119,28 +109,28 @@ def _nearest_distance(beats: Tensor) -> Tensor:
 
 def beat_alignment_scores(
     positions: Tensor,
-    music_beats: Tensor,
+    signal_beats: Tensor,
     frame_mask: Tensor | None = None,
     *,
     sigma: float = 3.0,
     smoothing: float = 5.0,
 ) -> tuple[Tensor, Tensor]:
-    """Per-sequence scores ``(B,)`` float64 and whether each was scored ``(B,)`` (False: no music beat).
+    """Per-sequence scores ``(B,)`` float64 and whether each was scored ``(B,)`` (False: no signal beat).
 
     ``positions`` ``(B, F, J, 3)`` (select the joints first, e.g. ``positions[:, :, BODY_JOINTS]``),
-    ``music_beats`` ``(B, F)`` bool on the motion's frames, ``frame_mask`` ``(B, F)``.
+    ``signal_beats`` ``(B, F)`` bool on the motion's frames, ``frame_mask`` ``(B, F)``.
     """
-    if music_beats.shape != positions.shape[:2]:
+    if signal_beats.shape != positions.shape[:2]:
         raise ValueError(
-            f"music beats {tuple(music_beats.shape)} must match the motion's (B, F) {tuple(positions.shape[:2])}"
+            f"signal beats {tuple(signal_beats.shape)} must match the motion's (B, F) {tuple(positions.shape[:2])}"
         )
     if sigma <= 0:
         raise ValueError(f"sigma must be positive, got {sigma}")
     motion_beats, valid = kinematic_beats(positions, frame_mask, smoothing)
-    music = music_beats[:, :-1].bool() & valid
+    signal = signal_beats[:, :-1].bool() & valid
     distance = _nearest_distance(motion_beats)
-    hits = torch.exp(-(distance**2) / (2.0 * sigma**2)) * music
-    count = music.sum(-1)
+    hits = torch.exp(-(distance**2) / (2.0 * sigma**2)) * signal
+    count = signal.sum(-1)
     scored = count > 0
     return hits.sum(-1) / count.clamp_min(1), scored
 
@@ -148,7 +138,7 @@ def beat_alignment_scores(
 class BeatAlignmentScore(Metric):
     """Mean Beat Alignment Score over sequences (see the module docstring for the definition).
 
-    ``update(positions (B, F, J, 3), music_beats (B, F) bool, frame_mask (B, F) | None)``; with ``J = 55``
+    ``update(positions (B, F, J, 3), signal_beats (B, F) bool, frame_mask (B, F) | None)``; with ``J = 55``
     (all SMPL-X joints) the ``joints`` subset (default :data:`BODY_JOINTS`) is used, otherwise all given
     joints. ``compute() -> {"beat_align", "num_sequences", "num_skipped"}``.
     """
@@ -173,11 +163,11 @@ class BeatAlignmentScore(Metric):
         self.add_state("num_sequences", torch.zeros((), dtype=torch.long), dist_reduce_fx="sum")
         self.add_state("num_skipped", torch.zeros((), dtype=torch.long), dist_reduce_fx="sum")
 
-    def update(self, positions: Tensor, music_beats: Tensor, frame_mask: Tensor | None = None) -> None:
+    def update(self, positions: Tensor, signal_beats: Tensor, frame_mask: Tensor | None = None) -> None:
         if self.joints is not None and positions.dim() == 4 and positions.shape[2] == 55:
             positions = positions[:, :, list(self.joints)]
         scores, scored = beat_alignment_scores(
-            positions.detach(), music_beats, frame_mask, sigma=self.sigma, smoothing=self.smoothing
+            positions.detach(), signal_beats, frame_mask, sigma=self.sigma, smoothing=self.smoothing
         )
         self.total += scores[scored].sum()
         self.num_sequences += scored.sum()
@@ -186,7 +176,7 @@ class BeatAlignmentScore(Metric):
     def compute(self) -> dict[str, Tensor]:
         if int(self.num_sequences) == 0:
             raise ValueError(
-                f"no sequence had a music beat ({int(self.num_skipped)} skipped); the Beat Alignment Score is undefined"
+                f"no sequence had a beat of the signal ({int(self.num_skipped)} skipped); the Beat Alignment Score is undefined"
             )
         return {
             "beat_align": self.total / self.num_sequences,
