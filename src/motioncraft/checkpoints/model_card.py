@@ -108,7 +108,7 @@ def _usage(facts: CardFacts, repo_id: str) -> list[str]:
         shell = f'motioncraft generate --model {repo_id} --text "a person waves" --format npz,bvh,glb,mp4 --out out'
         serve = f"motioncraft serve --model {repo_id}"
     else:
-        modality = facts.config.get("modality", "speech")
+        modality = facts.config.get("modality", "MODALITY")
         python = (f'mc = motioncraft.load("BACKBONE/REPO", branches=["{repo_id}"])\n'
                   f'motion = mc.generate(text="a person is talking", {modality}="clip.wav")')
         shell = f"motioncraft generate --model BACKBONE/REPO --branch {repo_id} --{modality} clip.wav --out out"

@@ -26,7 +26,7 @@ COMMANDS: Mapping[str, tuple[str, str]] = MappingProxyType(
         "fit": ("motioncraft.training.lightning_cli:fit", "train a model from a recipe (LightningCLI fit)"),
         "validate": ("motioncraft.training.lightning_cli:validate", "evaluate a recipe's model on the validation split"),
         "test": ("motioncraft.training.lightning_cli:test", "evaluate a recipe's model on the test split"),
-        "generate": ("motioncraft.cli.generate", "generate motion from text, speech and/or music with a trained model"),
+        "generate": ("motioncraft.cli.generate", "generate motion from text and/or the control signals of installed modalities"),
         "export": ("motioncraft.cli.export", "convert a motion file to mc/AMASS/BEAT2 npz, BVH or glTF (with fingers)"),
         "render": ("motioncraft.cli.render", "render a motion to an MP4 (with sound) or GIF preview"),
         "serve": ("motioncraft.cli.serve", "serve a web page to generate and view motion in 3D in your browser"),
@@ -47,7 +47,7 @@ def build_parser(commands: Mapping[str, tuple[str, str]] = COMMANDS) -> argparse
     parser = CommandParser(
         prog=PROG,
         usage=f"{PROG} [-h] [--version] [--debug] [--strict-plugins] COMMAND [ARGS ...]",
-        description="Whole-body SMPL-X motion from text, speech and music.",
+        description="Whole-body SMPL-X motion from text and control signals (modality plugins).",
         epilog=f"commands:\n{listing}\n\nRun '{PROG} COMMAND --help' for the options of a command.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         allow_abbrev=False,

@@ -36,7 +36,7 @@ def _size(text: str) -> tuple[int, int]:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=NAME, description=__doc__.split("\n\n")[0].split(": ", 1)[1], allow_abbrev=False,
                      epilog="example: motioncraft serve --model outputs/quickstart/runs/t2m/model "
-                     "--branch outputs/quickstart/runs/s2g-synth/branch   (then open http://127.0.0.1:7860)")
+                     "[--branch DIR ...]   (then open http://127.0.0.1:7860)")
     parser.add_argument("--model", required=True,
                         help="model folder (…/model) or Hugging Face Hub id org/name[@revision]")
     parser.add_argument("--branch", action="append", default=[],

@@ -24,7 +24,7 @@ import yaml
 
 from motioncraft.errors import ConfigError
 from motioncraft.evaluation.report import RESULTS_JSON, write_ablation, write_results
-from motioncraft.evaluation.runner import TASKS, EvalSettings, evaluate, library_versions
+from motioncraft.evaluation.runner import EvalSettings, evaluate, library_versions
 
 __all__ = [
     "DEFAULT_ROWS",
@@ -344,7 +344,7 @@ def _ablation(first: Mapping[str, Any], records: list[dict[str, Any]]) -> dict[s
         "format": FORMAT,
         "format_version": 1,
         "task": first["task"],
-        "title": TASKS[first["task"]].title,
+        "title": first["title"],
         "metrics": list(first["metrics"]),
         "dataset": first["dataset"],
         "evaluator": first["evaluator"],

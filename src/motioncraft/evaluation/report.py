@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from motioncraft.evaluation.runner import METRICS, describe_skipped
+from motioncraft.evaluation.runner import METRICS, MetricInfo, describe_skipped
 from motioncraft.evaluation.sanity import SANITY_METRICS
 from motioncraft.io.atomic import atomic_write_text, ensure_writable
 
@@ -76,8 +76,15 @@ def format_summary(summary: Mapping[str, Any] | None, digits: int = DIGITS) -> s
     return mean if summary.get("ci95") is None else f"{mean} ± {format_number(summary['ci95'], digits)}"
 
 
-def _header(key: str) -> str:
-    info = METRICS[key]
+def _info(key: str, results: Mapping[str, Any] | None = None) -> MetricInfo:
+    """How metric ``key`` is shown: a core metric's, or a plugin metric's from ``results["metric_info"]``."""
+    if key in METRICS:
+        return METRICS[key]
+    return MetricInfo(**(results or {}).get("metric_info", {})[key])
+
+
+def _header(key: str, results: Mapping[str, Any] | None = None) -> str:
+    info = _info(key, results)
     return f"{info.group} {info.label} {info.arrow}" if info.group else f"{info.label} {info.arrow}"
 
 
@@ -98,7 +105,7 @@ def results_table(results: Mapping[str, Any]) -> str:
     """The main Markdown table: one row per method (GT first), one column per metric in the paper's order."""
     metrics = results["metrics"]
     rows = [[row["label"], *(format_summary(row["metrics"].get(k)) for k in metrics)] for row in results["rows"]]
-    return _table(["Method", *(_header(k) for k in metrics)], rows, [":--", *("--:" for _ in metrics)])
+    return _table(["Method", *(_header(k, results) for k in metrics)], rows, [":--", *("--:" for _ in metrics)])
 
 
 def sanity_table(results: Mapping[str, Any]) -> str:
@@ -167,7 +174,7 @@ def counts_table(results: Mapping[str, Any]) -> str:
     """Sample counts behind every figure (metrics of one group sharing counts are one line)."""
     lines, seen = [], set()
     for key in results["metrics"]:
-        info = METRICS[key]
+        info = _info(key, results)
         name = info.group or info.label
         counts = [row["counts"].get(key, {}) for row in results["rows"]]
         if info.group and (name, json.dumps(counts, sort_keys=True)) in seen:

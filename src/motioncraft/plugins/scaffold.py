@@ -27,6 +27,7 @@ from types import MappingProxyType
 
 from motioncraft.errors import ConfigError, OutputExistsError
 from motioncraft.io.atomic import replace_dir
+from motioncraft.plugins.registry import KNOWN_MODALITIES
 from motioncraft.plugins.spec import PLUGIN_API_VERSION, ModalitySpec
 
 #: output path (``{package}`` and ``{name}`` are filled in) -> template file under ``templates/``
@@ -47,8 +48,7 @@ FILES: MappingProxyType[str, str] = MappingProxyType(
 #: names a new plugin may not take: the core's own modalities and the guidance name of the text
 RESERVED: MappingProxyType[str, str] = MappingProxyType(
     {
-        "speech": "is provided by motioncraft-speech",
-        "music": "is provided by motioncraft-music",
+        **{name: f"is provided by {dist}" for name, dist in KNOWN_MODALITIES.items()},
         "text": "is the text condition's name",
     }
 )

@@ -367,7 +367,7 @@ def build(
     *,
     src: str | Path,
     audio_modality: Annotated[
-        str, "modality plugin that turns each motion's same-stem audio into features (speech, music or any installed)"
+        str, "installed modality plugin that turns each motion's same-stem audio into features"
     ] = "",
     name: Annotated[str, "dataset name (default: the source folder's name)"] = "",
     licence: Annotated[str, "licence of your data, recorded in the manifest"] = DEFAULT_LICENCE,
