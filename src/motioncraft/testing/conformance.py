@@ -13,7 +13,10 @@ message naming the modality and what is wrong:
   the condition reaches the backbone once the zero-initialised layers move;
 * :func:`check_training`: a few stage-2 steps on a tiny model and a tiny dataset of this modality's features
   (written with the core's :class:`~motioncraft.data.store.DatasetWriter`, windowed by the plugin's adapter):
-  finite losses, the branch and its encoder train, the frozen base stays bit-identical.
+  finite losses, the branch and its encoder train, the frozen base stays bit-identical;
+* :func:`check_scoring`: what ``motioncraft eval --modality`` takes from the spec works: the task builds, the
+  beat reader returns finite, sorted beat times inside the features' span (the same on a second call), every
+  plugin metric updates on a batch of the tiny dataset and computes a finite figure.
 
 :func:`run_conformance` runs them all and reports every failure at once; :class:`ConformanceSuite` is the
 pytest form (subclass it in a plugin's tests). Everything runs on the CPU with tiny tensors and draws from
@@ -61,7 +64,8 @@ def check_spec(spec: ModalitySpec) -> None:
     _require(spec, issubclass(encoder_class, nn.Module), f"{spec.encoder_ref} is not a torch.nn.Module subclass")
     _require_call(spec, encoder_class, spec.encoder_ref, (), dict.fromkeys(_CONTRACT, 1))
     if spec.dataset_ref is not None:
-        _require_call(spec, spec.load_dataset_adapter(), spec.dataset_ref, (None, "train"), {"window": 1, "stride": 1})
+        _require_call(spec, spec.load_dataset_adapter(), spec.dataset_ref, (None, "train", 1, 1),
+                      {"train": False, "normalizer": None, "normalize": False})
     bad = [s for s in spec.input_suffixes if not (isinstance(s, str) and s.startswith(".") and s == s.lower())]
     _require(spec, not bad, f"input_suffixes must be lowercase and start with '.', got {bad}")
     folder = spec.recipe_dir()
@@ -251,6 +255,28 @@ def check_training(
         return _train(spec, steps, Path(tmp), window, batch_size, encoder_options)
 
 
+def check_scoring(spec: ModalitySpec, *, workdir: str | Path | None = None, window: int | None = None) -> None:
+    """The spec's evaluation parts: its task (:func:`~motioncraft.evaluation.tasks.modality_task`), its beat
+    reader on random features, and each plugin metric on a batch of a tiny dataset (under ``workdir``, default
+    a temporary folder) cut with the spec's window (or ``window``)."""
+    from motioncraft.errors import ConfigError
+    from motioncraft.evaluation.tasks import modality_task
+
+    try:
+        task = modality_task(spec)
+    except ConfigError as exc:
+        raise AssertionError(f"modality {spec.name!r}: {exc}") from None
+    if task.beats is not None:
+        _check_beats(spec, task.beats)
+    if not task.plugin_metrics:
+        return
+    if workdir is not None:
+        _check_plugin_metrics(spec, task.plugin_metrics, Path(workdir), window or spec.window)
+        return
+    with tempfile.TemporaryDirectory(prefix=f"motioncraft-conformance-{spec.name}-") as tmp:
+        _check_plugin_metrics(spec, task.plugin_metrics, Path(tmp), window or spec.window)
+
+
 def run_conformance(
     spec_or_name: ModalitySpec | str,
     sample_input: Any = None,
@@ -271,7 +297,8 @@ def run_conformance(
         checks.append(
             ("check_features", lambda: check_features(spec, sample_input, sample_rate=sample_rate, duration=duration))
         )
-    checks += [("check_encoder", lambda: check_encoder(spec)), ("check_zero_init", lambda: check_zero_init(spec))]
+    checks += [("check_encoder", lambda: check_encoder(spec)), ("check_zero_init", lambda: check_zero_init(spec)),
+               ("check_scoring", lambda: check_scoring(spec))]
     if training:
         checks.append(("check_training", lambda: check_training(spec, steps)))
     failures = []
@@ -330,6 +357,9 @@ class ConformanceSuite:
     def test_training(self, tmp_path: Path) -> None:
         check_training(self._spec(), self.training_steps, workdir=tmp_path, encoder_options=self.encoder_options)
 
+    def test_scoring(self, tmp_path: Path) -> None:
+        check_scoring(self._spec(), workdir=tmp_path)
+
 
 # ------------------------------------------------------------------------------------------------ internals
 def _require(spec: ModalitySpec, ok: bool, message: str) -> None:
@@ -345,6 +375,41 @@ def _require_call(spec: ModalitySpec, target: Any, ref: str, args: tuple[Any, ..
         raise AssertionError(f"modality {spec.name!r}: {ref} cannot be called as ({shown}): {exc}") from None
     except ValueError:  # no signature (builtins): nothing to check
         pass
+
+
+def _check_beats(spec: ModalitySpec, reader: Callable[[Any, float], Any]) -> None:
+    frames = max(3, round(4 * spec.feature_rate))
+    with _local_rng(5):
+        features = np.abs(np.random.standard_normal((frames, spec.feature_dim))).astype(np.float32)
+    times = [np.asarray(reader(features, float(spec.feature_rate)), dtype=np.float64) for _ in range(2)]
+    span = frames / spec.feature_rate
+    _require(
+        spec,
+        times[0].ndim == 1 and bool(np.isfinite(times[0]).all()) and bool(np.all(np.diff(times[0]) >= 0))
+        and bool(np.all((times[0] >= 0) & (times[0] <= span))),
+        f"{spec.beats_ref} must return sorted, finite beat times in seconds within [0, {span:g}], "
+        f"got {times[0][:8]!r}",
+    )
+    _require(spec, np.array_equal(times[0], times[1]), f"{spec.beats_ref} gives other beats on a second call")
+
+
+def _check_plugin_metrics(spec: ModalitySpec, metrics: Mapping[str, Any], workdir: Path, window: int) -> None:
+    import torch
+
+    from motioncraft.data.store import MotionStore
+    from motioncraft.data.windows import collate
+
+    store = MotionStore.open(_tiny_dataset(spec, workdir / "data", window))
+    windows = _windows(spec, store, window, normalize=False)
+    batch = {**collate([windows[i] for i in range(min(4, len(windows)))]), "rate": {spec.name: spec.feature_rate}}
+    for key, cls in metrics.items():
+        metric = cls()
+        metric.update(batch["motion"], batch)
+        out = metric.compute()
+        value = out.get(key) if isinstance(out, Mapping) else out
+        ok = value is not None and bool(torch.isfinite(torch.as_tensor(value, dtype=torch.float64)).all())
+        _require(spec, ok and torch.as_tensor(value).numel() == 1,
+                 f"metric {key!r} ({cls.__qualname__}) must compute one finite figure, got {out!r}")
 
 
 def _check_recipes(spec: ModalitySpec, folder: Path) -> None:
@@ -508,14 +573,16 @@ def _tiny_dataset(spec: ModalitySpec, out: Path, window: int) -> Path:
     return out
 
 
-def _windows(spec: ModalitySpec, store: Any, window: int) -> Any:
-    from motioncraft.data.windows import FixedWindows, feature_frames
+def _windows(spec: ModalitySpec, store: Any, window: int, *, normalize: bool = True) -> Any:
+    from motioncraft.data.windows import feature_frames, modality_windows
+    from motioncraft.errors import ConfigError
     from motioncraft.motion.layout import FRAME_DIM
 
-    if spec.dataset_ref is None:
-        windows = FixedWindows(store, "train", spec.name, window, window)
-    else:
-        windows = spec.load_dataset_adapter()(store, "train", window=window, stride=window)
+    adapter = None if spec.dataset_ref is None else spec.load_dataset_adapter()
+    try:
+        windows = modality_windows(store, "train", spec.name, window, window, adapter=adapter, normalize=normalize)
+    except ConfigError as exc:
+        raise AssertionError(f"modality {spec.name!r}: {exc}") from None
     _require(spec, len(windows) > 0, f"{spec.dataset_ref} found no training windows of {window} frames")
     item = windows[0]
     cond = item.get("cond", {}).get(spec.name)

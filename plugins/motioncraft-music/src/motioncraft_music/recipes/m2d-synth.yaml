@@ -19,7 +19,7 @@ data:
   class_path: motioncraft.data.datamodule.MotionDataModule
   init_args:
     data_dir: data/synth
-    task: m2d
+    modality: music
     window: 120
     stride: 30
     batch_size: 16

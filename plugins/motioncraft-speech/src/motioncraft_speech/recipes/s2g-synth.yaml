@@ -19,7 +19,7 @@ data:
   class_path: motioncraft.data.datamodule.MotionDataModule
   init_args:
     data_dir: data/synth
-    task: s2g
+    modality: speech
     window: 64
     stride: 64
     batch_size: 32
