@@ -57,9 +57,7 @@ def modality_names(source: str) -> list[tuple[int, str]]:
             texts = [node.attr]
         elif isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
             texts = [node.name]
-        elif isinstance(node, ast.arg):
-            texts = [node.arg]
-        elif isinstance(node, ast.keyword) and node.arg:
+        elif isinstance(node, ast.arg | ast.keyword) and node.arg:
             texts = [node.arg]
         elif isinstance(node, ast.alias):
             texts = [node.name, node.asname or ""]

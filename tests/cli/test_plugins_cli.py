@@ -80,7 +80,7 @@ def test_list_json_shows_both_real_plugins_from_their_distributions(tmp_path: Pa
     assert records["speech"]["distribution"] == "motioncraft-speech"
     assert records["music"]["distribution"] == "motioncraft-music"
     assert records["speech"]["status"] == records["music"]["status"] == "ok"
-    assert records["music"]["api_version"] == 1
+    assert records["music"]["api_version"] == 2
 
 
 def test_list_table(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:

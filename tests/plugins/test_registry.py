@@ -86,7 +86,7 @@ def test_installed_speech_and_music_come_from_their_own_distributions() -> None:
         assert records[name].status is PluginStatus.OK, records[name].error
         assert records[name].version == metadata.version(records[name].distribution)
         assert records[name].value == f"motioncraft_{name}.spec:SPEC"
-        assert records[name].api_version == 1
+        assert records[name].api_version == 2
     assert get_modality("music", env={}).feature_dim == 35
     assert get_modality("speech", env={}).branch.num_blocks == 2
 
@@ -219,11 +219,11 @@ def test_first_found_wins_for_other_names_and_broken_ones_do_not_count() -> None
 
 
 def test_from_specs_validates_like_discovery() -> None:
-    registry = Registry.from_specs([make_spec("aa"), make_spec("bb", api_version=2), make_spec("aa", feature_dim=9)])
+    registry = Registry.from_specs([make_spec("aa"), make_spec("bb", api_version=3), make_spec("aa", feature_dim=9)])
     assert [str(r.status) for r in registry.records] == ["ok", "incompatible", "duplicate"]
     assert registry.get("aa").feature_dim == 3
     with pytest.raises(PluginError, match="incompatible"):
-        Registry.from_specs([make_spec("bb", api_version=2)], strict=True)
+        Registry.from_specs([make_spec("bb", api_version=3)], strict=True)
 
 
 def test_record_to_dict_is_json_ready() -> None:

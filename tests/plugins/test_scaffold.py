@@ -1,5 +1,6 @@
 """``motioncraft plugins new``: the generated package validates, renders, installs, is discovered, passes the
-conformance suite and trains a branch, without any change to the core."""
+conformance suite, trains a branch, generates and is scored by ``motioncraft eval``, without any change to the
+core."""
 
 from __future__ import annotations
 
@@ -93,7 +94,7 @@ def test_every_rendered_file_is_complete_and_valid(name, dim, rate, description)
     assert set(files) == {
         "pyproject.toml",
         "README.md",
-        *(f"src/{package}/{m}.py" for m in ("__init__", "spec", "features", "encoder", "dataset")),
+        *(f"src/{package}/{m}.py" for m in ("__init__", "spec", "features", "encoder", "dataset", "beats", "metrics")),
         f"src/{package}/recipes/README.md",
         f"src/{package}/recipes/{name}-synth.yaml",
         "tests/test_conformance.py",
@@ -118,6 +119,9 @@ def test_every_rendered_file_is_complete_and_valid(name, dim, rate, description)
     spec = spec_source["SPEC"]
     assert (spec.name, spec.feature_dim, spec.feature_rate, spec.description) == (name, dim, rate, layout.description)
     assert spec.problems() == []
+    assert (spec.window, spec.stride, spec.task_name) == (64, 64, name)
+    assert spec.beats_ref == f"{package}.beats:feature_beats" and "beat_align" in spec.metrics
+    assert spec.metric_refs == (f"{package}.metrics:SignalSpeedCorrelation",)
     import yaml
 
     recipe = yaml.safe_load(files[f"src/{package}/recipes/{name}-synth.yaml"])
@@ -215,7 +219,7 @@ def installed(tmp_path):
         run([sys.executable, "-m", "pip", "uninstall", "-y", "-q", DIST], tmp_path)
 
 
-def test_installed_package_is_listed_passes_its_own_tests_and_trains_a_branch(installed, tmp_path, model_dir):
+def test_installed_package_is_listed_passes_its_own_tests_trains_generates_and_is_scored(installed, tmp_path, model_dir):
     cli = [sys.executable, "-m", "motioncraft.cli.main"]
     listed = run([*cli, "plugins", "list", "--json"], tmp_path)
     assert listed.returncode == 0, listed.stderr
@@ -248,3 +252,36 @@ def test_installed_package_is_listed_passes_its_own_tests_and_trains_a_branch(in
     branch = json.loads((tmp_path / "run" / "branch" / "branch.json").read_text())
     assert branch["modality"] == NAME and branch["plugin"]["distribution"] == DIST
     assert branch["config"]["run"]["global_step"] == 2
+
+    signal = tmp_path / "force.npy"
+    np.save(signal, np.random.default_rng(1).standard_normal((int(RATE), DIM)).astype(np.float32))  # 1 s
+    generated = run(
+        [*cli, "generate", "--model", str(model_dir), "--branch", str(tmp_path / "run" / "branch"), "--text",
+         "a person grips", "--cond", f"{NAME}={signal}", "--steps", "1", "--device", "cpu", "--no-progress",
+         "--out", str(tmp_path / "gen")],
+        tmp_path,
+    )  # fmt: skip
+    assert generated.returncode == 0, generated.stdout[-2000:] + generated.stderr[-3000:]
+    assert (tmp_path / "gen" / "motion.npz").is_file()
+
+    protocol = ["--model", str(model_dir), "--data", str(data), "--split", "train", "--window", "32", "--stride",
+                "32", "--repeats", "1", "--steps", "1", "--device", "cpu", "--no-progress"]  # fmt: skip
+    scored = run([*cli, "eval", *protocol, "--branch", str(tmp_path / "run" / "branch"), "--modality", NAME,
+                  "--out", str(tmp_path / "eval")], tmp_path)  # fmt: skip
+    assert scored.returncode == 0, scored.stdout[-2000:] + scored.stderr[-3000:]
+    results = json.loads((tmp_path / "eval" / "results.json").read_text())
+    assert (results["task"], results["title"]) == (NAME, "Grip Force-to-Motion")
+    assert results["metrics"] == ["fid_h", "fid_b", "diversity", "beat_align", "signal_corr"]
+    assert results["protocol"]["window"] == 32 and results["num_samples"] == 4
+    gt, model = results["rows"]
+    assert gt["metrics"]["fid_b"]["mean"] == 0.0 and model["metrics"]["fid_b"]["mean"] > 0.0
+    assert model["counts"]["signal_corr"]["num_samples"] == 4
+    assert results["metric_info"]["signal_corr"] == {"label": "Signal corr", "higher_is_better": True, "group": None}
+    assert "Signal corr ↑" in (tmp_path / "eval" / "results.md").read_text()
+
+    text_only = run([*cli, "eval", *protocol, "--modality", NAME, "--text-only", "--out", str(tmp_path / "ref")],
+                    tmp_path)  # fmt: skip
+    assert text_only.returncode == 0, text_only.stdout[-2000:] + text_only.stderr[-3000:]
+    reference = json.loads((tmp_path / "ref" / "results.json").read_text())
+    assert reference["model"]["conditioning"] == f"captions only, no {NAME} branch"
+    assert reference["metrics"] == results["metrics"]

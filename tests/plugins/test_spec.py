@@ -106,12 +106,36 @@ def _valid() -> ModalitySpec:
         ({"recipes": "no-colon"}, "recipes"),
         ({"branch": BranchDefaults(num_blocks=0)}, "num_blocks"),
         ({"branch": BranchDefaults(local_parts="face")}, "local_parts"),
+        ({"window": 0}, "window must be a positive"),
+        ({"stride": True}, "stride must be a positive"),
+        ({"metrics": ("fid_b", "r_precision")}, "metrics must be a tuple of fid_h, fid_b"),
+        ({"metrics": ["fid_b"]}, "metrics must be a tuple"),
+        ({"metrics": ("fid_b", "fid_b")}, "metrics lists a metric twice"),
+        ({"metrics": ("beat_align",)}, "'beat_align' but no beats_ref"),
+        ({"beats_ref": "beats"}, "beats_ref must look like"),
+        ({"metric_refs": ("pkg.metrics:Corr", "Corr")}, "metric_refs must be a tuple"),
+        ({"task": "S2G"}, "task 'S2G' must be"),
+        ({"title": " "}, "title must be a non-empty string"),
     ],
 )
 def test_problems_name_each_bad_field(changes: dict, fragment: str) -> None:
     assert _valid().problems() == []
     problems = replace(_valid(), **changes).problems()
     assert len(problems) == 1 and fragment in problems[0], problems
+
+
+def test_task_name_and_title_default_to_the_modality_name() -> None:
+    assert (_valid().task_name, _valid().task_title) == ("gaze", "Gaze-to-Motion")
+    named = replace(_valid(), name="grip_force", task="g2m", title="Grip-to-Motion")
+    assert (named.task_name, named.task_title) == ("g2m", "Grip-to-Motion")
+
+
+def test_a_version_1_spec_is_read_with_the_defaults_of_the_new_fields() -> None:
+    old = replace(_valid(), api_version=1)
+    assert old.problems() == []
+    assert (old.window, old.stride, old.metrics, old.beats_ref, old.metric_refs) == (
+        64, 64, ("fid_h", "fid_b", "diversity"), None, ()
+    )
 
 
 def test_resolve_ref_follows_dotted_attributes() -> None:

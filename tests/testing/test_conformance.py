@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 from torch import nn
+from torchmetrics import Metric
 
 import motioncraft.models.control_branch as control_branch
 from motioncraft.data.windows import FixedWindows
@@ -18,6 +19,7 @@ from motioncraft.testing import (
     ConformanceSuite,
     check_encoder,
     check_features,
+    check_scoring,
     check_spec,
     check_training,
     check_zero_init,
@@ -58,6 +60,29 @@ class GoodEncoder(nn.Module):
 class GoodWindows(FixedWindows):
     def __init__(self, store, split, window=32, stride=32, **kwargs):
         super().__init__(store, split, "fakemod", window, stride, **kwargs)
+
+
+def good_beats(features, feature_rate):
+    return np.flatnonzero(features[:, 0] > 1.0) / feature_rate
+
+
+class MeanSpeed(Metric):
+    key = "mean_speed"
+    higher_is_better = False
+    full_state_update = False
+
+    def __init__(self):
+        super().__init__()
+        self.add_state("total", default=torch.zeros((), dtype=torch.float64), dist_reduce_fx="sum")
+        self.add_state("num_samples", default=torch.zeros((), dtype=torch.long), dist_reduce_fx="sum")
+
+    def update(self, motion, batch):
+        assert set(batch) >= {"motion", "frame_mask", "cond", "cond_mask", "rate"}
+        self.total += motion.double().diff(dim=1).abs().mean()
+        self.num_samples += 1
+
+    def compute(self):
+        return {"mean_speed": self.total / self.num_samples, "num_samples": self.num_samples}
 
 
 # -- broken variants -------------------------------------------------------------------------------------------
@@ -137,6 +162,23 @@ class NoMotionFps(GoodEncoder):
         super().__init__(feature_dim, out_dim, feature_rate)
 
 
+def beats_in_frames(features, feature_rate):
+    return np.flatnonzero(features[:, 0] > 1.0).astype(np.float64)
+
+
+def beats_at_random(features, feature_rate):
+    return np.sort(np.random.uniform(0, len(features) / feature_rate, 3))
+
+
+class KeylessMetric(MeanSpeed):
+    key = None
+
+
+class NanMetric(MeanSpeed):
+    def compute(self):
+        return torch.tensor(float("nan"))
+
+
 class ShortWindows(GoodWindows):
     def __getitem__(self, i):
         item = super().__getitem__(i)
@@ -187,7 +229,7 @@ def test_run_conformance_runs_every_check_and_leaves_global_rng_alone():
     expected = torch.rand(3)
     torch.manual_seed(123)
     ran = run_conformance(GOOD, SIGNAL, sample_rate=SAMPLE_RATE, training=False)
-    assert ran == ["check_spec", "check_features", "check_encoder", "check_zero_init"]
+    assert ran == ["check_spec", "check_features", "check_encoder", "check_zero_init", "check_scoring"]
     assert torch.equal(torch.rand(3), expected)
 
 
@@ -205,7 +247,7 @@ def test_training_returns_finite_losses_and_runs_without_a_dataset_adapter(tmp_p
         (broken(encoder_ref=f"{MODULE}:Missing"), "encoder: .*Missing"),
         (broken(encoder_ref=f"{MODULE}:extract"), "is not a class"),
         (broken(encoder_ref=f"{MODULE}:NoMotionFps"), "NoMotionFps cannot be called as .*motion_fps"),
-        (broken(dataset_ref=f"{MODULE}:extract"), "extract cannot be called as .*window"),
+        (broken(dataset_ref=f"{MODULE}:extract"), "extract cannot be called as .*normalize"),
         (broken(input_suffixes=("wav",)), "input_suffixes"),
     ],
 )
@@ -307,3 +349,29 @@ def test_run_conformance_reports_every_failure_at_once():
     assert text.startswith("2 conformance check(s) failed")
     assert "check_features: modality 'fakemod': the extractor returned dtype float64" in text
     assert "check_encoder: modality 'fakemod'" in text and "depends on the other rows" in text
+
+
+# -- scoring: beat reader and plugin metrics --------------------------------------------------------------------
+SCORED = dataclasses.replace(
+    GOOD, beats_ref=f"{MODULE}:good_beats", metrics=("fid_b", "beat_align"), metric_refs=(f"{MODULE}:MeanSpeed",)
+)
+
+
+def test_check_scoring_passes_a_beat_reader_and_a_plugin_metric(tmp_path):
+    check_scoring(SCORED, workdir=tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"beats_ref": f"{MODULE}:beats_in_frames"}, "beat times in seconds within"),
+        ({"beats_ref": f"{MODULE}:beats_at_random"}, "other beats on a second call"),
+        ({"metric_refs": (f"{MODULE}:KeylessMetric",)}, "needs a class attribute key"),
+        ({"metric_refs": (f"{MODULE}:GoodEncoder",)}, "is not a torchmetrics.Metric class"),
+        ({"metric_refs": (f"{MODULE}:NanMetric",)}, "must compute one finite figure"),
+        ({"metric_refs": (f"{MODULE}:MeanSpeed", f"{MODULE}:MeanSpeed")}, "reuses the results key 'mean_speed'"),
+    ],
+)
+def test_check_scoring_catches(tmp_path, changes, message):
+    with pytest.raises(AssertionError, match=message):
+        check_scoring(dataclasses.replace(SCORED, **changes), workdir=tmp_path)

@@ -40,6 +40,8 @@ FILES: MappingProxyType[str, str] = MappingProxyType(
         "src/{package}/features.py": "package/features.py.tmpl",
         "src/{package}/encoder.py": "package/encoder.py.tmpl",
         "src/{package}/dataset.py": "package/dataset.py.tmpl",
+        "src/{package}/beats.py": "package/beats.py.tmpl",
+        "src/{package}/metrics.py": "package/metrics.py.tmpl",
         "src/{package}/recipes/README.md": "package/recipes/README.md.tmpl",
         "src/{package}/recipes/{name}-synth.yaml": "package/recipes/synth.yaml.tmpl",
         "tests/test_conformance.py": "tests/test_conformance.py.tmpl",
