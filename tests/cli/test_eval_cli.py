@@ -108,13 +108,19 @@ def test_usage_errors_and_help(setup, tmp_path, capsys):
     assert motioncraft(["eval", "--model", str(setup["model"])]) == 2
     assert "required" in capsys.readouterr().err
     assert motioncraft(eval_args(setup, tmp_path / "out", "--task", "x2y")) == 2
-    assert "invalid choice" in capsys.readouterr().err
+    assert "unknown task 'x2y'" in capsys.readouterr().err
+    assert motioncraft(eval_args(setup, tmp_path / "out", "--modality", "smell")) == 2
+    assert "no installed plugin provides modality 'smell'" in capsys.readouterr().err
+    assert motioncraft(eval_args(setup, tmp_path / "out", "--modality", "music")) == 2
+    assert "no music control branch is loaded" in capsys.readouterr().err
     assert motioncraft(eval_args(setup, tmp_path / "out", "--repeats", "0")) == 2
     assert "repeats must be a positive integer" in capsys.readouterr().err
     assert motioncraft(eval_args(setup, tmp_path / "out", "--task", "s2g")) == 2
     assert "no speech control branch is loaded" in capsys.readouterr().err
     assert motioncraft(["eval", "--help"]) == 0
-    assert "fid_h, fid_b, face_l2, beat_align, diversity" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "s2g  --modality speech    Speech-to-Gesture: fid_h, fid_b, face_l2, beat_align, diversity" in printed
+    assert "--modality NAME" in printed
 
 
 def test_sanity_only_scores_t2m_without_an_evaluator(setup, tmp_path, capsys):

@@ -178,8 +178,10 @@ def main(argv: list[str]) -> int:
     from motioncraft.evaluation.report import check_outputs, results_table, sanity_table, write_results
     from motioncraft.evaluation.runner import evaluate
     from motioncraft.generation.pipeline import MotionCraft
+    from motioncraft.plugins.registry import Registry
 
-    args = build_parser().parse_args(argv)
+    registry = Registry.discover()
+    args = build_parser(registry).parse_args(argv)
     settings = settings_from_args(
         args,
         task=args.task,
@@ -190,11 +192,12 @@ def main(argv: list[str]) -> int:
         text_only=args.text_only,
         sanity_only=args.sanity_only,
     )
+    settings.resolve(registry)  # an unknown task or modality fails before anything is loaded
     check_outputs(args.out, overwrite=args.overwrite)  # before loading anything: fail fast
     pipeline = MotionCraft.load(args.model, args.branch, device=args.device)
     name = settings.modality or settings.task
     with progress_bar(f"{name}: GT + {settings.repeats} repeats", enabled=not args.no_progress) as tick:
-        results = evaluate(pipeline, args.data, settings, evaluator=args.evaluator, progress=tick)
+        results = evaluate(pipeline, args.data, settings, evaluator=args.evaluator, progress=tick, registry=registry)
     json_path, md_path = write_results(results, args.out, overwrite=args.overwrite)
     if results["metrics"]:
         print(results_table(results))
