@@ -8,7 +8,7 @@ import torch
 
 from motioncraft.data.datamodule import MotionDataModule
 from motioncraft.data.stats import Stats
-from motioncraft.errors import ConfigError, InputFileError
+from motioncraft.errors import ConfigError, InputFileError, PluginError
 
 
 def test_t2m_batches(tiny_dataset):
@@ -65,9 +65,24 @@ def test_missing_or_incomplete_dataset(tmp_path, tiny_dataset):
         MotionDataModule(str(ds)).setup()
 
 
+def test_modality_windows_come_from_the_spec_and_its_dataset_adapter(tiny_dataset):
+    from motioncraft_speech.dataset import SpeechWindows
+
+    data = str(tiny_dataset(n=8))
+    dm = MotionDataModule(data, modality="speech", batch_size=4)
+    assert (dm.window, dm.stride, dm.modality, dm.task) == (64, 64, "speech", "s2g")
+    dm.setup()
+    assert type(dm.dataset("train")) is SpeechWindows  # the spec's dataset_ref cuts the windows
+    alias = MotionDataModule(data, task="s2g", window=32, stride=16)
+    assert (alias.modality, alias.window, alias.stride) == ("speech", 32, 16)
+    assert MotionDataModule("x", modality="music").window == 120
+
+
 def test_bad_arguments():
-    with pytest.raises(ConfigError, match="unknown task"):
-        MotionDataModule("x", task="dance")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="unknown task 'dance'; expected one of t2m, .*modality: NAME"):
+        MotionDataModule("x", task="dance")
+    with pytest.raises(PluginError, match="no installed plugin provides modality 'smell'"):
+        MotionDataModule("x", modality="smell")
     with pytest.raises(ConfigError, match="batch_size"):
         MotionDataModule("x", batch_size=0)
 

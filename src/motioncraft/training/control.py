@@ -2,7 +2,7 @@
 
 ``ControlTraining(backbone="runs/t2m-tiny-synth/model", modality="speech")`` loads the stage-1 bundle,
 builds a :class:`~motioncraft.models.control_branch.ControlBranch` from the installed plugin's spec and
-trains it with the stage-1 loss (x0 prediction, masked MSE) on ``MotionDataModule(task="s2g"|"m2d")``
+trains it with the stage-1 loss (x0 prediction, masked MSE) on ``MotionDataModule(modality=...)``
 batches. ``unfreeze`` selects what else trains (table :data:`UNFREEZE`; the names follow the paper's
 Local-Unfreeze ablation, its table of additional ablations):
 
@@ -297,7 +297,7 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         modality = self.hparams.modality
         if modality not in batch.get("cond", {}):
             raise ConfigError(
-                f"the batches carry no {modality!r} features; use MotionDataModule(task=..., modality=...)"
+                f"the batches carry no {modality!r} features; use MotionDataModule(modality={modality!r})"
             )
         x0 = self.to_model_space(batch["motion"], batch["present"])
         b = x0.shape[0]
