@@ -231,7 +231,7 @@ class PipelineGenerator:
                 for m, feats in batch["cond"].items()
             }
             motion = self.pipeline.generate(
-                text=captions[i], seconds=n / FPS, seed=int(item_seeds[i]), **conds, **options
+                text=captions[i], seconds=n / FPS, seed=int(item_seeds[i]), conditions=conds, **options
             )
             out.append(motion.data)
         return out
