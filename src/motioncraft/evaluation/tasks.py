@@ -82,7 +82,7 @@ class TaskSpec:
     #: the modality's dataset adapter (``ModalitySpec.dataset_ref``); None: plain ``FixedWindows``
     dataset: Callable[..., Any] | None = field(default=None, compare=False)
     #: plugin ``torchmetrics.Metric`` classes, by results.json key
-    plugin_metrics: Mapping[str, type] = field(default_factory=dict, compare=False)
+    plugin_metrics: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
     def info(self, key: str) -> MetricInfo:
         """How metric ``key`` of this task is shown."""
