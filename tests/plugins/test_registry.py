@@ -86,7 +86,7 @@ def test_installed_speech_and_music_come_from_their_own_distributions() -> None:
         assert records[name].status is PluginStatus.OK, records[name].error
         assert records[name].version == metadata.version(records[name].distribution)
         assert records[name].value == f"motioncraft_{name}.spec:SPEC"
-        assert records[name].api_version == 1
+        assert records[name].api_version == 2
     assert get_modality("music", env={}).feature_dim == 35
     assert get_modality("speech", env={}).branch.num_blocks == 2
 
@@ -219,11 +219,11 @@ def test_first_found_wins_for_other_names_and_broken_ones_do_not_count() -> None
 
 
 def test_from_specs_validates_like_discovery() -> None:
-    registry = Registry.from_specs([make_spec("aa"), make_spec("bb", api_version=2), make_spec("aa", feature_dim=9)])
+    registry = Registry.from_specs([make_spec("aa"), make_spec("bb", api_version=3), make_spec("aa", feature_dim=9)])
     assert [str(r.status) for r in registry.records] == ["ok", "incompatible", "duplicate"]
     assert registry.get("aa").feature_dim == 3
     with pytest.raises(PluginError, match="incompatible"):
-        Registry.from_specs([make_spec("bb", api_version=2)], strict=True)
+        Registry.from_specs([make_spec("bb", api_version=3)], strict=True)
 
 
 def test_record_to_dict_is_json_ready() -> None:
@@ -303,6 +303,18 @@ def test_diagnose_resolves_every_ref_and_reports_each_failure() -> None:
     assert not checks["recipes"].ok and "does not exist" in checks["recipes"].detail
     broken = discover(FakeEntryPoint("imp", ImportError("needs libfoo.so"))).records[0]
     assert [(c.label, c.ok) for c in diagnose(broken)] == [("entry point", False)]
+
+
+def test_diagnose_imports_the_beat_reader_and_the_plugin_metrics() -> None:
+    spec = make_spec("beaty", beats_ref="json:loads", metric_refs=("torchmetrics:MeanMetric", "json:dumps"))
+    checks = diagnose(discover(FakeEntryPoint("beaty", spec)).records[0])
+    assert [(c.label, c.ok) for c in checks if c.label in ("beat reader", "metric")] == [
+        ("beat reader", True), ("metric", True), ("metric", False)
+    ]
+    assert "json:dumps is not a torchmetrics.Metric class" in checks[-1].detail
+    missing = make_spec("beaty", beats_ref="no_such_mod_zz:beats")
+    (beats,) = [c for c in diagnose(discover(FakeEntryPoint("beaty", missing)).records[0]) if c.label == "beat reader"]
+    assert not beats.ok and "ModuleNotFoundError" in beats.detail
 
 
 # -- the real uninstall -------------------------------------------------------------------------
