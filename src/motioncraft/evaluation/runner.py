@@ -250,7 +250,7 @@ def _test_windows(
     from motioncraft.data.windows import TextMotionWindows, modality_windows
 
     if spec.modality is None:
-        windows: TextMotionWindows | FixedWindows = TextMotionWindows(
+        windows: Any = TextMotionWindows(
             store, settings.split, settings.min_frames, settings.max_frames, train=False, normalize=False
         )
         keep = [i for i, s in enumerate(windows.sequences) if s.captions]
