@@ -153,7 +153,7 @@ def read_yaml_mapping(path: Path) -> dict[str, Any]:
     try:  # OmegaConf's YAML loader has no public name; it moved to omegaconf._yaml in 2.4
         from omegaconf._yaml import get_yaml_loader
     except ImportError:  # pragma: no cover - omegaconf 2.3
-        from omegaconf._utils import get_yaml_loader
+        from omegaconf._utils import get_yaml_loader  # type: ignore[attr-defined,no-redef]  # 2.3's location
 
     try:
         text = path.read_text(encoding="utf-8")

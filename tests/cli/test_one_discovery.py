@@ -79,6 +79,19 @@ def test_eval_scans_once(scans, model_dir, tmp_path):
     assert len(scans) == 1, "\n".join(scans)
 
 
+def test_serve_scans_once(scans, model_dir, branch_dirs, tmp_path, monkeypatch):
+    pytest.importorskip("gradio")
+    import motioncraft.app.page as page
+
+    served = []
+    monkeypatch.setattr(page, "launch", lambda blocks, studio, **kw: served.append(studio.modalities))
+    args = ["serve", "--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--device", "cpu",
+            "--workdir", str(tmp_path / "app")]  # fmt: skip
+    assert dispatch(args) == 0
+    assert served == [["speech"]]  # the page was built, with the speech upload
+    assert len(scans) == 1, "\n".join(scans)
+
+
 @pytest.mark.parametrize(
     "argv",
     [["recipes", "ls"], ["recipes", "show", "t2m/tiny-synth"], ["plugins", "list"], ["plugins", "doctor"]],

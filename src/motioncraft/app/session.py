@@ -90,7 +90,8 @@ class Studio:
         from motioncraft.plugins.registry import Registry
 
         try:
-            suffixes = Registry.discover().get(modality).input_suffixes
+            registry = getattr(self.pipeline, "registry", None) or Registry.discover()
+            suffixes = registry.get(modality).input_suffixes
         except PluginError:  # a broken plugin: offer a plain file input
             return False
         return not suffixes or any(s.lower() in AUDIO_SUFFIXES for s in suffixes)

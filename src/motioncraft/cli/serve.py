@@ -15,10 +15,14 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from motioncraft.cli.errors import PROG, run_guarded
 from motioncraft.cli.parsing import ConfigErrorParser as _Parser
 from motioncraft.errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.plugins.registry import Registry
 
 NAME = f"{PROG} serve"
 
@@ -54,7 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str], *, registry: Registry | None = None) -> int:
+    """Run ``motioncraft serve`` with ``argv``; ``registry``: the command's plugin registry (default: discovered once)."""
     args = build_parser().parse_args(argv)
     if args.max_queue < 1 or args.max_seconds <= 0 or args.max_steps < 1 or not 1 <= args.steps <= args.max_steps:
         raise ConfigError("--max-queue, --max-seconds and --max-steps must be positive and --steps <= --max-steps")
@@ -67,8 +72,10 @@ def main(argv: list[str]) -> int:
     import motioncraft
     from motioncraft.app.page import build_page, launch
     from motioncraft.app.session import Studio
+    from motioncraft.plugins.registry import Registry
 
-    pipeline = motioncraft.load(args.model, branches=args.branch, device=args.device)
+    registry = Registry.discover() if registry is None else registry
+    pipeline = motioncraft.load(args.model, branches=args.branch, device=args.device, registry=registry)
     studio = Studio(pipeline, root=workdir, max_seconds=args.max_seconds, video_size=args.video_size,
                     max_steps=args.max_steps)
     try:

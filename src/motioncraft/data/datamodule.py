@@ -159,11 +159,11 @@ class MotionDataModule(L.LightningDataModule):
         weights = np.concatenate(out) if out else np.zeros(0)
         return None if weights.size and np.all(weights == weights[0]) else weights
 
-    def _make(self, split: str) -> Dataset:
-        parts: list[Dataset] = []
+    def _make(self, split: str) -> TextMotionWindows | FixedWindows | ConcatDataset:
+        parts: list[TextMotionWindows | FixedWindows] = []
         for store in self.stores:
             if self.spec is None:
-                ds: Dataset = TextMotionWindows(
+                ds: TextMotionWindows | FixedWindows = TextMotionWindows(
                     store, split, self.min_frames, self.max_frames, normalizer=self.normalizer
                 )
             else:

@@ -158,7 +158,7 @@ class BackboneConfig:
 
     # -- construction and serialisation ---------------------------------------------------
     @classmethod
-    def named(cls, size: SizeName, **overrides: Any) -> BackboneConfig:
+    def named(cls, size: str, **overrides: Any) -> BackboneConfig:
         """The paper's size ``size`` (tiny, small, small-deep, medium, large) with optional field overrides."""
         if size not in SIZES:
             raise ConfigError(f"unknown backbone size {size!r}; expected one of {', '.join(SIZES)}")
