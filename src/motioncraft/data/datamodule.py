@@ -16,6 +16,7 @@ from motioncraft.data.stats import Normalizer, Stats
 from motioncraft.data.store import SPLITS, MotionStore
 from motioncraft.data.windows import FixedWindows, TextMotionWindows, collate, modality_windows
 from motioncraft.errors import ConfigError
+from motioncraft.plugins.registry import Registry
 
 if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.plugins.spec import ModalitySpec
@@ -75,9 +76,11 @@ class MotionDataModule(L.LightningDataModule):
         drop_last: bool = False,
         sampling: Sampling = "items",
         weights: Mapping[str, float | DatasetWeight] | None = None,
+        *,
+        _registry: Registry | None = None,
     ):
         super().__init__()
-        spec = _modality_spec(task, modality)
+        spec = _modality_spec(task, modality, _registry)
         if batch_size < 1 or num_workers < 0:
             raise ConfigError(f"need batch_size >= 1 and num_workers >= 0, got {batch_size} and {num_workers}")
         dirs = [data_dir] if isinstance(data_dir, str | Path) else list(data_dir)
@@ -382,13 +385,13 @@ class SeededItems(Dataset):
             torch.set_rng_state(state)
 
 
-def _modality_spec(task: str | None, modality: str | None) -> ModalitySpec | None:
-    """The spec of the modality asked for by ``modality`` or by a modality's ``task`` alias (None: text only)."""
+def _modality_spec(task: str | None, modality: str | None, registry: Registry | None) -> ModalitySpec | None:
+    """The spec of the modality asked for by ``modality`` or by a modality's ``task`` alias (None: text only),
+    from ``registry`` (default: the installed plugins, discovered now)."""
     if modality is None and task in (None, TEXT_TASK):
         return None
-    from motioncraft.plugins.registry import Registry
-
-    registry = Registry.discover()
+    if registry is None:
+        registry = Registry.discover()
     if modality is not None:
         return registry.get(modality)  # PluginError with the install hint
     by_task = {spec.task_name: spec for spec in registry.specs().values()}

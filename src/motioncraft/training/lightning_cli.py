@@ -194,8 +194,8 @@ def _make_cli(
 
     LightningCLI is built without subcommands (``run=False``) and the trainer's method is called here: in a
     subcommand parser ``${trainer.default_root_dir}`` would have to be spelled ``${fit.trainer.default_root_dir}``.
-    A :class:`~motioncraft.training.ControlTraining` in the recipe gets ``registry`` (the command's one discovery)
-    through its hidden ``_registry`` argument, which recipes cannot set.
+    :class:`~motioncraft.training.ControlTraining` and :class:`~motioncraft.data.datamodule.MotionDataModule` get
+    ``registry`` (the command's one discovery) through their hidden ``_registry`` argument, which recipes cannot set.
     """
     from jsonargparse import ArgumentError
     from lightning.pytorch import LightningDataModule, LightningModule
@@ -221,6 +221,7 @@ def _make_cli(
                 trainer["callbacks"] = [c for c in trainer["callbacks"] if "ProgressBar" not in str(c.get("class_path"))]
             if registry is None:
                 return
+            from motioncraft.data.datamodule import MotionDataModule
             from motioncraft.training.control import ControlTraining
 
             def with_registry(class_type: type, *args: Any, **kwargs: Any) -> Any:
@@ -228,7 +229,8 @@ def _make_cli(
 
             with warnings.catch_warnings():  # jsonargparse 4.49+ flags add_instantiator, which Lightning uses too
                 warnings.simplefilter("ignore", DeprecationWarning)
-                self.parser.add_instantiator(with_registry, ControlTraining, subclasses=True, prepend=True)
+                for needs_plugins in (ControlTraining, MotionDataModule):
+                    self.parser.add_instantiator(with_registry, needs_plugins, subclasses=True, prepend=True)
 
     with _argv_for_lightning(), quiet_lightning():
         try:
