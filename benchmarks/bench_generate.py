@@ -35,9 +35,18 @@ def tiny_model(folder: Path) -> Path:
     from motioncraft.models.text_to_motion import TextToMotionModel
 
     torch.manual_seed(0)
-    text = {"backend": {"name": "minilm"}, "width": 256, "num_layers": 2, "num_heads": 4, "dropout": 0.1, "ff_dim": 1024}
+    text = {
+        "backend": {"name": "minilm"},
+        "width": 256,
+        "num_layers": 2,
+        "num_heads": 4,
+        "dropout": 0.1,
+        "ff_dim": 1024,
+    }
     model = TextToMotionModel(BackboneConfig.named("tiny"), text)
-    return save_model(model, folder / "tiny", extra={"diffusion": {"num_steps": 1000, "beta_start": 1e-4, "beta_end": 0.02}})
+    return save_model(
+        model, folder / "tiny", extra={"diffusion": {"num_steps": 1000, "beta_start": 1e-4, "beta_end": 0.02}}
+    )
 
 
 def timed(fn, repeats: int = 1) -> tuple[float, object]:
@@ -62,7 +71,9 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--steps", type=int, default=50)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--no-compile", action="store_true", help="skip the torch.compile measurement (slow first call)")
+    parser.add_argument(
+        "--no-compile", action="store_true", help="skip the torch.compile measurement (slow first call)"
+    )
     args = parser.parse_args()
     prompt = "a person walks forward and waves with the right hand"
 
@@ -74,8 +85,24 @@ def main() -> None:
         t_help = cold_command([*exe, "--help"], args.repeats)
         t_torch = cold_command([sys.executable, "-c", "import torch"], args.repeats)
         out = tmp_path / "out"
-        gen = [*exe, "generate", "--model", str(model), "--text", prompt, "--seconds", str(args.seconds),
-               "--steps", str(args.steps), "--format", "npz", "--no-progress", "--overwrite", "--out", str(out)]
+        gen = [
+            *exe,
+            "generate",
+            "--model",
+            str(model),
+            "--text",
+            prompt,
+            "--seconds",
+            str(args.seconds),
+            "--steps",
+            str(args.steps),
+            "--format",
+            "npz",
+            "--no-progress",
+            "--overwrite",
+            "--out",
+            str(out),
+        ]
         t_cold = cold_command(gen, args.repeats)
         fast_steps = max(1, args.steps // 5)
         fast = [*gen[: gen.index("--steps") + 1], str(fast_steps), *gen[gen.index("--steps") + 2 :]]
@@ -99,17 +126,25 @@ def main() -> None:
             ("python -c 'import torch' (cold process)", t_torch),
             ("python -c 'import motioncraft' (cold process)", t_import),
             ("motioncraft --help (cold process)", t_help),
-            (f"motioncraft generate {args.seconds:g} s, {args.steps} guided DDIM steps (cold process, end to end)", t_cold),
+            (
+                f"motioncraft generate {args.seconds:g} s, {args.steps} guided DDIM steps (cold process, end to end)",
+                t_cold,
+            ),
             (f"motioncraft generate {args.seconds:g} s, --steps {fast_steps} (cold process, end to end)", t_cold_fast),
             ("  in process: load model + text encoder", t_load),
             ("  in process: encode the caption (frozen MiniLM + 2 layers)", t_text),
             (f"  in process: sample {round(args.seconds * 30)} frames (windows of {pipe.max_frames})", t_sample),
             ("  in process: write npz", t_export),
-            (f"  option: {args.steps // 2} steps instead of {args.steps}", timed(lambda: sample(args.steps // 2), args.repeats)[0]),
+            (
+                f"  option: {args.steps // 2} steps instead of {args.steps}",
+                timed(lambda: sample(args.steps // 2), args.repeats)[0],
+            ),
             (f"  option: {args.steps // 5} steps", timed(lambda: sample(max(1, args.steps // 5)), args.repeats)[0]),
         ]
         try:
-            bf16 = timed(lambda: pipe.generate(prompt, seconds=args.seconds, steps=args.steps, precision="bf16"), args.repeats)
+            bf16 = timed(
+                lambda: pipe.generate(prompt, seconds=args.seconds, steps=args.steps, precision="bf16"), args.repeats
+            )
             rows.append(("  option: --precision bf16 (autocast)", bf16[0]))
         except RuntimeError as exc:
             rows.append((f"  option: bf16 autocast failed: {str(exc).splitlines()[0][:60]}", float("nan")))
@@ -129,7 +164,9 @@ def main() -> None:
     for name, value in rows:
         print(f"{name:<96} {value:8.2f}")
     rt = args.seconds / t_cold
-    print(f"real-time factor of the cold command: {rt:.2f}x (target >= 1: {args.seconds:g} s of motion in <= {args.seconds:g} s)")
+    print(
+        f"real-time factor of the cold command: {rt:.2f}x (target >= 1: {args.seconds:g} s of motion in <= {args.seconds:g} s)"
+    )
 
 
 if __name__ == "__main__":

@@ -79,17 +79,46 @@ def main() -> None:
     fit = ["fit", f"data.data_dir={data}"]
     stage("data", data, ["data", "build", "synth", "--out", str(data)])
     evaluator = work / "eval-cpu" / "evaluator"
-    stage("evaluator", evaluator, ["fit", "--recipe", "eval/synth-cpu", *fit[1:], f"trainer.default_root_dir={work / 'eval-cpu'}"])
+    stage(
+        "evaluator",
+        evaluator,
+        ["fit", "--recipe", "eval/synth-cpu", *fit[1:], f"trainer.default_root_dir={work / 'eval-cpu'}"],
+    )
     model, untrained = work / "t2m" / "model", work / "t2m-untrained" / "model"
-    stage("generator", model, ["fit", "--recipe", "t2m/quickstart-synth", *fit[1:], f"trainer.default_root_dir={work / 't2m'}"])
-    stage("untrained", untrained, ["fit", "--recipe", "t2m/quickstart-synth", *fit[1:],
-                                   f"trainer.default_root_dir={work / 't2m-untrained'}", "trainer.max_steps=0"])
+    stage(
+        "generator",
+        model,
+        ["fit", "--recipe", "t2m/quickstart-synth", *fit[1:], f"trainer.default_root_dir={work / 't2m'}"],
+    )
+    stage(
+        "untrained",
+        untrained,
+        [
+            "fit",
+            "--recipe",
+            "t2m/quickstart-synth",
+            *fit[1:],
+            f"trainer.default_root_dir={work / 't2m-untrained'}",
+            "trainer.max_steps=0",
+        ],
+    )
     branches = {}
     for modality, recipe in (("speech", "s2g-synth"), ("music", "m2d-synth")):
         branches[modality] = work / recipe / "branch"
-        stage(recipe, branches[modality], ["fit", "--recipe", recipe, *fit[1:], f"model.backbone={model}",
-                                           "data.batch_size=16", f"trainer.default_root_dir={work / recipe}",
-                                           f"trainer.max_steps={args.branch_steps}"])
+        stage(
+            recipe,
+            branches[modality],
+            [
+                "fit",
+                "--recipe",
+                recipe,
+                *fit[1:],
+                f"model.backbone={model}",
+                "data.batch_size=16",
+                f"trainer.default_root_dir={work / recipe}",
+                f"trainer.max_steps={args.branch_steps}",
+            ],
+        )
 
     protocol = ["--data", str(data), "--repeats", str(args.repeats), "--no-progress"]
     t2m = [*protocol, "--task", "t2m", "--evaluator", str(evaluator), "--max-frames", "120"]
@@ -109,10 +138,27 @@ def main() -> None:
         stage(f"eval-{name}", out / "results.json", ["eval", *flags, "--out", str(out)])
     if not args.skip_ablation:
         out = work / "ablation"
-        stage("ablation", out / "ablation.md", ["ablate", "--data", str(data), "--evaluator", str(evaluator),
-                                                "--out", str(out), "--max-steps", str(args.ablation_steps),
-                                                "--repeats", str(args.ablation_repeats), "--max-frames", "120",
-                                                "--no-progress", *ABLATION_SIZE])
+        stage(
+            "ablation",
+            out / "ablation.md",
+            [
+                "ablate",
+                "--data",
+                str(data),
+                "--evaluator",
+                str(evaluator),
+                "--out",
+                str(out),
+                "--max-steps",
+                str(args.ablation_steps),
+                "--repeats",
+                str(args.ablation_repeats),
+                "--max-frames",
+                "120",
+                "--no-progress",
+                *ABLATION_SIZE,
+            ],
+        )
     if args.dry_run:
         return
     report(work, runs, timings, skip_ablation=args.skip_ablation)
@@ -131,29 +177,46 @@ def _fmt(metric: dict | None) -> str:
 
 
 def report(work: Path, runs: dict, timings: list[tuple[str, float]], *, skip_ablation: bool) -> None:
-    print(f"\n# quality on the synthetic dataset ({platform.machine()}, {os.cpu_count()} CPUs, "
-          f"python {platform.python_version()}, {time.strftime('%Y-%m-%d')})")
+    print(
+        f"\n# quality on the synthetic dataset ({platform.machine()}, {os.cpu_count()} CPUs, "
+        f"python {platform.python_version()}, {time.strftime('%Y-%m-%d')})"
+    )
     for name, seconds in timings:
         print(f"stage {name}: {seconds:.0f} s")
     res = {name: _metrics(work / "eval" / name / "results.json") for name in runs}
-    gt, trained, untrained = res["t2m-trained"]["real"], res["t2m-trained"]["generated"], res["t2m-untrained"]["generated"]
+    gt, trained, untrained = (
+        res["t2m-trained"]["real"],
+        res["t2m-trained"]["generated"],
+        res["t2m-untrained"]["generated"],
+    )
     print("\n## T2M (R-Precision in batches of 32, FID and MM-Dist on evaluator embeddings)")
     print("| row | top1 | top2 | top3 | FID | Div | MM-Dist |")
     print("|---|---|---|---|---|---|---|")
     for label, m in [("ground truth", gt), ("quickstart-synth (trained)", trained), ("untrained", untrained)] + [
         (name.removeprefix("t2m-"), res[name]["generated"]) for name in ("t2m-steps25", "t2m-steps10", "t2m-bf16")
     ]:
-        print(f"| {label} | " + " | ".join(_fmt(m.get(k)) for k in ("top1", "top2", "top3", "fid", "diversity", "mm_dist")) + " |")
+        print(
+            f"| {label} | "
+            + " | ".join(_fmt(m.get(k)) for k in ("top1", "top2", "top3", "fid", "diversity", "mm_dist"))
+            + " |"
+        )
     ratio = trained["top3"]["mean"] / gt["top3"]["mean"]
-    print(f"\nGT top-3 {gt['top3']['mean']:.3f} (target >= 0.9); generator top-3 / GT = {ratio:.3f} (target >= 0.8); "
-          f"FID trained {trained['fid']['mean']:.3f} vs untrained {untrained['fid']['mean']:.3f}")
-    for task, metrics in (("s2g", ("fid_h", "fid_b", "face_l2", "beat_align", "diversity")),
-                          ("m2d", ("fid_h", "fid_b", "diversity", "beat_align"))):
+    print(
+        f"\nGT top-3 {gt['top3']['mean']:.3f} (target >= 0.9); generator top-3 / GT = {ratio:.3f} (target >= 0.8); "
+        f"FID trained {trained['fid']['mean']:.3f} vs untrained {untrained['fid']['mean']:.3f}"
+    )
+    for task, metrics in (
+        ("s2g", ("fid_h", "fid_b", "face_l2", "beat_align", "diversity")),
+        ("m2d", ("fid_h", "fid_b", "diversity", "beat_align")),
+    ):
         print(f"\n## {task.upper()}")
         print("| row | " + " | ".join(metrics) + " |")
         print("|---|" + "---|" * len(metrics))
-        rows = [("ground truth", res[f"{task}-branch"]["real"]), ("with branch", res[f"{task}-branch"]["generated"]),
-                ("backbone only", res[f"{task}-text-only"]["generated"])]
+        rows = [
+            ("ground truth", res[f"{task}-branch"]["real"]),
+            ("with branch", res[f"{task}-branch"]["generated"]),
+            ("backbone only", res[f"{task}-text-only"]["generated"]),
+        ]
         for label, m in rows:
             print(f"| {label} | " + " | ".join(_fmt(m.get(k)) for k in metrics) + " |")
     if not skip_ablation:

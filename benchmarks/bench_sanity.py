@@ -61,8 +61,13 @@ def main() -> None:
     parser.add_argument("--music-branch", type=Path, default=None, help="music branch folder (m2d rows)")
     parser.add_argument("--data", type=Path, required=True, help="built synthetic dataset")
     parser.add_argument("--results", type=Path, default=None, help="the quick start's results folder to score")
-    parser.add_argument("--test-split", type=int, default=None, metavar="N",
-                        help="also generate the first N test items of each task and score them (table 3)")
+    parser.add_argument(
+        "--test-split",
+        type=int,
+        default=None,
+        metavar="N",
+        help="also generate the first N test items of each task and score them (table 3)",
+    )
     parser.add_argument("--repeats", type=int, default=1, help="generation repeats of table 3 (default 1)")
     parser.add_argument("--steps", type=int, default=50, help="DDIM steps (default 50, as the quick start)")
     parser.add_argument("--seed", type=int, default=0)
@@ -75,8 +80,10 @@ def main() -> None:
     from motioncraft.generation.pipeline import MotionCraft
 
     store = MotionStore.open(args.data)
-    print(f"# Motion sanity: `{args.model}` on `{store.name}` ({platform.processor() or platform.machine()}, "
-          f"torch {torch.__version__}, {torch.get_num_threads()} threads)\n")
+    print(
+        f"# Motion sanity: `{args.model}` on `{store.name}` ({platform.processor() or platform.machine()}, "
+        f"torch {torch.__version__}, {torch.get_num_threads()} threads)\n"
+    )
     branches = {"text": None, "speech": args.speech_branch, "music": args.music_branch}
     tasks = [(task, name) for task, name in TASKS if name == "text" or branches[name] is not None]
 
@@ -85,14 +92,17 @@ def main() -> None:
     for task, name in tasks:
         settings = EvalSettings(task=task, repeats=1, sanity_only=True, label="(the same motions)")
         truth[name] = evaluate(Replay(name), store, settings)
-        print(f"### {task}: {truth[name]['num_samples']} test items, floor y = "
-              f"{truth[name]['sanity']['floor_y']:.4f} m\n")
+        print(
+            f"### {task}: {truth[name]['num_samples']} test items, floor y = {truth[name]['sanity']['floor_y']:.4f} m\n"
+        )
         print(sanity_table({**truth[name], "rows": truth[name]["rows"][:1]}) + "\n")
 
     pipelines: dict[str, Any] = {}
     if args.results is None or args.test_split is not None:  # something to generate
         for _, name in tasks:
-            pipelines[name] = MotionCraft.load(args.model, [branches[name]] if branches[name] else [], device=args.device)
+            pipelines[name] = MotionCraft.load(
+                args.model, [branches[name]] if branches[name] else [], device=args.device
+            )
     print("## 2. The quick start's examples" + (f" (`{args.results}`)" if args.results else " (generated here)") + "\n")
     examples = _examples(args, store, pipelines)
     _example_table(examples, truth)
@@ -108,25 +118,38 @@ def main() -> None:
             travels = _train_travels(store, keep)
             if travels:
                 median = float(torch.tensor(travels).quantile(0.5))
-                print(f"- the {len(travels)} training clips whose {what}: median travel {median:.2f} m (min "
-                      f"{min(travels):.2f}, max {max(travels):.2f}); example / median {text / median:.2f}")
+                print(
+                    f"- the {len(travels)} training clips whose {what}: median travel {median:.2f} m (min "
+                    f"{min(travels):.2f}, max {max(travels):.2f}); example / median {text / median:.2f}"
+                )
 
     if args.test_split is None:
         return
-    print(f"\n## 3. The model on the first {args.test_split} test items (`motioncraft eval --sanity-only`), "
-          f"{args.repeats} repeat(s), {args.steps} DDIM steps, seed {args.seed}\n")
+    print(
+        f"\n## 3. The model on the first {args.test_split} test items (`motioncraft eval --sanity-only`), "
+        f"{args.repeats} repeat(s), {args.steps} DDIM steps, seed {args.seed}\n"
+    )
     for task, name in tasks:
-        settings = EvalSettings(task=task, repeats=args.repeats, steps=args.steps, seed=args.seed,
-                                max_samples=args.test_split, sanity_only=True, label=f"generated ({name})")
+        settings = EvalSettings(
+            task=task,
+            repeats=args.repeats,
+            steps=args.steps,
+            seed=args.seed,
+            max_samples=args.test_split,
+            sanity_only=True,
+            label=f"generated ({name})",
+        )
         started = time.perf_counter()
         out = evaluate(pipelines[name], store, settings)
         print(f"### {task} ({name}): {out['num_samples']} test items, {time.perf_counter() - started:.0f} s\n")
         print(sanity_table(out) + "\n")
         walk = next((g for g in out["sanity"].get("travel", {}).get("groups", []) if g["group"] == WALK_GROUP), None)
         if walk is not None:
-            print(f"Test clips whose first action is '{WALK_GROUP}' ({walk['num_clips']}): median travel GT "
-                  f"{format_number(walk['gt_median'])} m, generated {format_summary(walk['generated_median'])} m; "
-                  f"travel ratio over travelling groups {format_summary(out['rows'][1]['metrics']['travel_ratio'])}\n")
+            print(
+                f"Test clips whose first action is '{WALK_GROUP}' ({walk['num_clips']}): median travel GT "
+                f"{format_number(walk['gt_median'])} m, generated {format_summary(walk['generated_median'])} m; "
+                f"travel ratio over travelling groups {format_summary(out['rows'][1]['metrics']['travel_ratio'])}\n"
+            )
 
 
 class Replay:

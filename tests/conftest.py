@@ -58,7 +58,9 @@ def model_dir(tmp_path_factory) -> Path:
     from motioncraft.models.text_to_motion import TextToMotionModel
 
     torch.manual_seed(0)
-    config = BackboneConfig.named("tiny", num_layers=2, part_dim=16, ff_dim=32, num_heads=2, moe_placement="none", max_frames=64)
+    config = BackboneConfig.named(
+        "tiny", num_layers=2, part_dim=16, ff_dim=32, num_heads=2, moe_placement="none", max_frames=64
+    )
     model = TextToMotionModel(config, dict(TINY_TEXT))
     folder = tmp_path_factory.mktemp("bundle") / "model"
     save_model(model, folder, extra={"diffusion": {"num_steps": 1000, "beta_start": 1e-4, "beta_end": 0.02}})
@@ -81,8 +83,13 @@ def branch_dirs(model_dir, tmp_path_factory) -> dict[str, Path]:
         branch = _randomize(ControlBranch.for_modality(base.backbone, record.spec, cond_dim=16), seed=10 + i)
         folder = tmp_path_factory.mktemp(f"branch-{name}") / "branch"
         save_branch(
-            branch, folder, modality=name, plugin_distribution=record.distribution, plugin_version=record.version,
-            backbone_id=state_fingerprint(base.backbone), config={"run": {"window": 48}},
+            branch,
+            folder,
+            modality=name,
+            plugin_distribution=record.distribution,
+            plugin_version=record.version,
+            backbone_id=state_fingerprint(base.backbone),
+            config={"run": {"window": 48}},
         )
         out[name] = folder
     return out

@@ -32,15 +32,23 @@ def _lint_imports() -> str:
 def test_the_layer_contract_holds() -> None:
     # this checkout's sources first, so that the contract is checked on the code these tests import
     path = os.pathsep.join([*map(str, SOURCES), os.environ.get("PYTHONPATH", "")])
-    result = subprocess.run([_lint_imports(), "--no-cache", "--no-logo", str(ROOT / "pyproject.toml")], cwd=ROOT,
-                            env={**os.environ, "PYTHONPATH": path}, capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [_lint_imports(), "--no-cache", "--no-logo", str(ROOT / "pyproject.toml")],
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": path},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert result.returncode == 0, f"the import-layer contract is broken:\n{result.stdout}{result.stderr}"
     assert "0 broken" in result.stdout
 
 
 def _lazy_modules() -> list[Path]:
     return sorted(
-        p for src in SOURCES for p in src.rglob("*.py")
+        p
+        for src in SOURCES
+        for p in src.rglob("*.py")
         if p.name != "_lazy.py" and "lazy_exports(" in p.read_text(encoding="utf-8")
     )
 

@@ -32,8 +32,13 @@ def _deptry() -> str:
 
 @pytest.mark.parametrize(("name", "config", "src"), PACKAGES, ids=[p[0] for p in PACKAGES])
 def test_imports_are_declared_where_they_are_made(name: str, config: Path, src: Path) -> None:
-    result = subprocess.run([_deptry(), "--config", str(config), "--no-ansi", str(src)], cwd=ROOT,
-                            capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [_deptry(), "--config", str(config), "--no-ansi", str(src)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert result.returncode == 0, f"{name}: deptry found undeclared or unused dependencies:\n{result.stdout}"
 
 

@@ -79,9 +79,8 @@ def test_the_core_never_names_the_shipped_modalities_outside_the_allowlist():
             hits = modality_names(path.read_text(encoding="utf-8"))
             if hits:
                 offenders[relative] = hits[:3]
-    assert not offenders, (
-        "the core must take what a modality needs from its plugin spec, not name it: "
-        + "; ".join(f"{p} line {hits[0][0]} ({hits[0][1][:40]!r})" for p, hits in offenders.items())
+    assert not offenders, "the core must take what a modality needs from its plugin spec, not name it: " + "; ".join(
+        f"{p} line {hits[0][0]} ({hits[0][1][:40]!r})" for p, hits in offenders.items()
     )
 
 
@@ -106,5 +105,10 @@ def score(task="s2g", *, m2d_window=120):
     return cond["music"], settings.speech_beats
 '''
     assert [t for _, t in modality_names(code)] == [
-        "motioncraft_music.features", "SPEECH_ONSET_CHANNEL", "m2d_window", "s2g", "music", "speech_beats"
+        "motioncraft_music.features",
+        "SPEECH_ONSET_CHANNEL",
+        "m2d_window",
+        "s2g",
+        "music",
+        "speech_beats",
     ]

@@ -205,4 +205,6 @@ def _dims_of(name: str) -> list[int]:
 
 def _check_last_dim(x: torch.Tensor) -> None:
     if x.shape[-1] != FRAME_DIM:
-        raise ValueError(f"expected a tensor whose last dimension is {FRAME_DIM} (MC-Bench layout), got {tuple(x.shape)}")
+        raise ValueError(
+            f"expected a tensor whose last dimension is {FRAME_DIM} (MC-Bench layout), got {tuple(x.shape)}"
+        )

@@ -65,9 +65,30 @@ def server(model_dir, branch_dirs, tmp_path_factory) -> Server:
     port = _free_port()
     log = root / "server.log"
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "GRADIO_ANALYTICS_ENABLED": "False", "OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "motioncraft.cli.main", "serve", "--model", str(model_dir),
-           "--branch", str(branch_dirs["speech"]), "--host", "127.0.0.1", "--port", str(port), "--device", "cpu",
-           "--steps", "2", "--max-seconds", "10", "--video-size", "320x180", "--workdir", str(workdir)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "motioncraft.cli.main",
+        "serve",
+        "--model",
+        str(model_dir),
+        "--branch",
+        str(branch_dirs["speech"]),
+        "--host",
+        "127.0.0.1",
+        "--port",
+        str(port),
+        "--device",
+        "cpu",
+        "--steps",
+        "2",
+        "--max-seconds",
+        "10",
+        "--video-size",
+        "320x180",
+        "--workdir",
+        str(workdir),
+    ]
     with open(log, "wb") as fh:
         process = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=root, env=env)
     url = f"http://127.0.0.1:{port}/"

@@ -24,8 +24,14 @@ def _args(text: str, *, speech=None, seconds: float | None = 0.5, seed: int = 0)
 @pytest.fixture(scope="module")
 def client(server):
     # results stay on the server (their paths are checked); generous HTTP timeouts for a busy machine
-    return Client(server.url, verbose=False, analytics_enabled=False, max_workers=REQUESTS, download_files=False,
-                  httpx_kwargs={"timeout": 120})
+    return Client(
+        server.url,
+        verbose=False,
+        analytics_enabled=False,
+        max_workers=REQUESTS,
+        download_files=False,
+        httpx_kwargs={"timeout": 120},
+    )
 
 
 def _server_path(value) -> Path:

@@ -64,12 +64,15 @@ def test_bad_upload_is_one_line_and_the_studio_keeps_working(studio, tmp_path):
     assert studio.generate(Request(text="a person waves", seconds=0.5, steps=2)).motion.num_frames == 15
 
 
-@pytest.mark.parametrize("request_, message", [
-    (Request(), "give a prompt"),
-    (Request(text="x", seconds=11), "at most 10 s"),
-    (Request(text="x", steps=0), "steps must be between 1 and 200"),
-    (Request(text="x", inputs={"music": "m.wav"}), "no branch is loaded for music"),
-])
+@pytest.mark.parametrize(
+    "request_, message",
+    [
+        (Request(), "give a prompt"),
+        (Request(text="x", seconds=11), "at most 10 s"),
+        (Request(text="x", steps=0), "steps must be between 1 and 200"),
+        (Request(text="x", inputs={"music": "m.wav"}), "no branch is loaded for music"),
+    ],
+)
 def test_bad_requests(studio, request_, message, tmp_path):
     if request_.inputs:
         (tmp_path / "m.wav").write_bytes(b"")

@@ -23,7 +23,6 @@ REGISTRY = Registry.discover()
 SPECS = REGISTRY.specs()
 
 
-
 def make_base(seed: int = 0) -> TextToMotionModel:
     torch.manual_seed(seed)
     return randomize(TextToMotionModel(BackboneConfig.named("tiny", **BACKBONE), TEXT), seed).eval()
@@ -72,7 +71,10 @@ def test_round_trip_is_exact_and_records_what_rebuilds_it(base, tmp_path, name):
     config = json.loads((tmp_path / "b" / BRANCH_CONFIG).read_text())
     spec = SPECS[name]
     assert config["modality"] == name
-    assert config["plugin"]["distribution"] == f"motioncraft-{name}" and config["plugin"]["api_version"] == PLUGIN_API_VERSION
+    assert (
+        config["plugin"]["distribution"] == f"motioncraft-{name}"
+        and config["plugin"]["api_version"] == PLUGIN_API_VERSION
+    )
     assert config["backbone_id"] == state_fingerprint(base.backbone)
     assert (config["num_blocks"], config["cond_dim"]) == (branch.num_blocks, 8)
     assert config["encoder"]["class"] == spec.encoder_ref
@@ -142,7 +144,9 @@ def test_branch_saved_under_plugin_api_1_still_loads(base, tmp_path):
     config["plugin"]["api_version"] = 1  # API 2 changed what a spec says, not a branch's weights
     path.write_text(json.dumps(config))
     loaded = load_branch(tmp_path / "b", base)
-    assert all(torch.equal(a, b) for a, b in zip(loaded.state_dict().values(), branch.state_dict().values(), strict=True))
+    assert all(
+        torch.equal(a, b) for a, b in zip(loaded.state_dict().values(), branch.state_dict().values(), strict=True)
+    )
 
 
 def test_existing_branch_is_kept_without_overwrite(base, tmp_path):
@@ -200,15 +204,17 @@ def test_branches_saved_separately_load_together(base, tmp_path):
 
 
 def test_the_bridge_is_recorded_and_old_branches_load_with_the_shared_one(base, tmp_path):
-    branch = ControlBranch.for_modality(base.backbone, SPECS["speech"], cond_dim=8, encoder_options=ENCODER,
-                                        bridge="latent")
+    branch = ControlBranch.for_modality(
+        base.backbone, SPECS["speech"], cond_dim=8, encoder_options=ENCODER, bridge="latent"
+    )
     randomize(branch, seed=5)
     save(branch.eval(), tmp_path / "latent", base)
     assert json.loads((tmp_path / "latent" / BRANCH_CONFIG).read_text())["bridge"] == "latent"
     loaded = load_branch(tmp_path / "latent", base)
     assert loaded.bridge == "latent"
-    assert all(torch.equal(a, b) for a, b in zip(outputs(base, branch, "speech"), outputs(base, loaded, "speech"),
-                                                  strict=True))
+    assert all(
+        torch.equal(a, b) for a, b in zip(outputs(base, branch, "speech"), outputs(base, loaded, "speech"), strict=True)
+    )
     save(trained_branch(base), tmp_path / "old", base)
     config_path = tmp_path / "old" / BRANCH_CONFIG
     config = json.loads(config_path.read_text())

@@ -115,8 +115,24 @@ def test_generate_cli_takes_a_hub_id(cache, model_dir, tmp_path):
 
     add_to_cache(cache, "org/tiny", model_dir, COMMIT)
     out = tmp_path / "out"
-    code = main(["generate", "--model", "org/tiny", "--text", "a person waves", "--seconds", "0.5", "--steps", "2",
-                 "--format", "npz,glb", "--no-progress", "--out", str(out)])
+    code = main(
+        [
+            "generate",
+            "--model",
+            "org/tiny",
+            "--text",
+            "a person waves",
+            "--seconds",
+            "0.5",
+            "--steps",
+            "2",
+            "--format",
+            "npz,glb",
+            "--no-progress",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     assert (out / "motion.glb").is_file()
     assert json.loads((out / "motion.json").read_text())["checkpoints"]["model"].endswith(COMMIT)
@@ -159,8 +175,13 @@ def run_folder(model_dir, tmp_path):
     (run / "logs" / "version_0" / "config.yaml").write_text("seed_everything: 0\nmodel: {}\n")
     data = tmp_path / "data" / "synth"
     data.mkdir(parents=True)
-    manifest = {"name": "synth", "description": "Procedural test data.", "licences": ["CC0-1.0 (procedurally generated)"],
-                "counts": {"total": {"sequences": 12, "seconds": 7200.0}}, "modalities": {"speech": {}}}
+    manifest = {
+        "name": "synth",
+        "description": "Procedural test data.",
+        "licences": ["CC0-1.0 (procedurally generated)"],
+        "counts": {"total": {"sequences": 12, "seconds": 7200.0}},
+        "modalities": {"speech": {}},
+    }
     (data / "manifest.json").write_text(json.dumps(manifest))
     config = json.loads((run / "model" / "config.json").read_text())
     config["training"] = {"global_step": 1000, "epoch": 3, "data": [str(data)]}

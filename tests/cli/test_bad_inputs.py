@@ -61,7 +61,11 @@ def run_cli(*args: str | Path, cwd: Path, timeout: float = 300, env: dict[str, s
     with open(out_path, "wb") as out, open(err_path, "wb") as err:
         proc = subprocess.Popen(
             [sys.executable, "-m", "motioncraft.cli.main", *map(str, args)],
-            stdout=out, stderr=err, stdin=subprocess.DEVNULL, cwd=cwd, env=environment,
+            stdout=out,
+            stderr=err,
+            stdin=subprocess.DEVNULL,
+            cwd=cwd,
+            env=environment,
         )
         timer = threading.Timer(timeout, proc.kill)
         timer.start()
@@ -209,8 +213,9 @@ def inputs(tmp_path_factory, model_dir, branch_dirs) -> dict[str, Path]:
     (beat2 / "textgrid" / "2_scott_0_1_1.TextGrid").write_text("not a textgrid\n")
     files["beat2"] = beat2
     # recipes
-    files["recipe"] = recipe_file(d / "recipe.yaml", data={"data_dir": str(d / "no dataset here")},
-                                  trainer={"default_root_dir": str(d / "run")})
+    files["recipe"] = recipe_file(
+        d / "recipe.yaml", data={"data_dir": str(d / "no dataset here")}, trainer={"default_root_dir": str(d / "run")}
+    )
     files["recipe_empty"] = _put(d / "empty.yaml", "")
     files["sentinel"] = d / "PWNED"
     payload = f"model: !!python/object/apply:builtins.open [{str(files['sentinel'])!r}, 'w']\n"
@@ -255,7 +260,8 @@ def _render(key: str, *names: str) -> Build:
 
 def _render_audio(key: str, *names: str) -> Build:
     return lambda f, o: (
-        ["render", f["good"], "--audio", f[key], "--out", o / "out.mp4", "--size", "96x64"], [f[key].name, *names],
+        ["render", f["good"], "--audio", f[key], "--out", o / "out.mp4", "--size", "96x64"],
+        [f[key].name, *names],
         o / "out.mp4",
     )
 
@@ -288,32 +294,44 @@ CASES: dict[str, Build] = {
     "render-audio-text": _render_audio("wav_text"),
     "render-audio-truncated": _render_audio("wav_truncated", "truncated"),
     # generate: model, branch, audio and prompt files
-    "generate-model-missing": _generate("--model", lambda f: f["dir"] / "no model", "--text", "a person waves",
-                                        name=lambda f: "no model"),
-    "generate-model-truncated-weights": _generate("--model", lambda f: f["broken_model"], "--text", "a person waves",
-                                                  name=lambda f: "model.safetensors"),
-    "generate-branch-missing": _generate("--branch", lambda f: f["dir"] / "no branch", "--text", "a wave",
-                                         name=lambda f: "no branch"),
+    "generate-model-missing": _generate(
+        "--model", lambda f: f["dir"] / "no model", "--text", "a person waves", name=lambda f: "no model"
+    ),
+    "generate-model-truncated-weights": _generate(
+        "--model", lambda f: f["broken_model"], "--text", "a person waves", name=lambda f: "model.safetensors"
+    ),
+    "generate-branch-missing": _generate(
+        "--branch", lambda f: f["dir"] / "no branch", "--text", "a wave", name=lambda f: "no branch"
+    ),
     "generate-speech-missing": _speech("missing"),
     "generate-speech-text": _speech("wav_text"),
     "generate-speech-truncated": _speech("wav_truncated"),
-    "generate-speech-over-2h": _generate("--branch", lambda f: f["speech_branch"], "--speech",
-                                         lambda f: f["wav_over_2h"], name=lambda f: "too long"),
+    "generate-speech-over-2h": _generate(
+        "--branch", lambda f: f["speech_branch"], "--speech", lambda f: f["wav_over_2h"], name=lambda f: "too long"
+    ),
     "generate-prompts-empty": _generate("--prompts", lambda f: f["prompts_empty"], name=lambda f: "prompts.txt"),
     # data
     "data-info-missing": lambda f, o: (["data", "info", f["dir"] / "no dataset"], ["no dataset"], None),
     "data-info-not-a-dataset": lambda f, o: (["data", "info", f["not_dataset"]], ["just a folder"], None),
     "data-info-corrupt": lambda f, o: (["data", "info", f["corrupt_dataset"]], ["motion.npy"], None),
     "data-build-src-missing": lambda f, o: (
-        ["data", "build", "beat2", "--src", f["dir"] / "no beat2", "--out", o / "ds"], ["no beat2"], o / "ds"),
+        ["data", "build", "beat2", "--src", f["dir"] / "no beat2", "--out", o / "ds"],
+        ["no beat2"],
+        o / "ds",
+    ),
     "data-build-broken-source": lambda f, o: (
-        ["data", "build", "beat2", "--src", f["beat2"], "--out", o / "ds", "--no-progress"], ["2_scott_0_1_1.npz"],
-        o / "ds"),
+        ["data", "build", "beat2", "--src", f["beat2"], "--out", o / "ds", "--no-progress"],
+        ["2_scott_0_1_1.npz"],
+        o / "ds",
+    ),
     # recipes
     "recipes-show-missing": lambda f, o: (["recipes", "show", f["dir"] / "missing.yaml"], ["missing.yaml"], None),
     "recipes-show-not-utf8": lambda f, o: (["recipes", "show", f["recipe_latin1"]], ["latin1.yaml", "UTF-8"], None),
-    "recipes-cp-not-a-recipe": lambda f, o: (["recipes", "cp", f["text"], o / "copy.yaml"], ["notes.npz"],
-                                             o / "copy.yaml"),
+    "recipes-cp-not-a-recipe": lambda f, o: (
+        ["recipes", "cp", f["text"], o / "copy.yaml"],
+        ["notes.npz"],
+        o / "copy.yaml",
+    ),
     # plugins
     "plugins-doctor-unknown": lambda f, o: (["plugins", "doctor", "telepathy"], ["telepathy"], None),
 }
@@ -322,16 +340,24 @@ TRAIN_CASES: dict[str, Build] = {
     "fit-recipe-missing": lambda f, o: (["fit", "--recipe", f["dir"] / "missing.yaml"], ["missing.yaml"], None),
     "validate-recipe-empty": lambda f, o: (["validate", "--recipe", f["recipe_empty"]], ["empty.yaml", "empty"], None),
     "test-recipe-python-tag": lambda f, o: (["test", "--recipe", f["recipe_evil"]], ["evil.yaml"], None),
-    "fit-class-outside-allow-list": lambda f, o: (["fit", "--recipe", f["recipe_os"]],
-                                                  ["os-system.yaml", "subprocess.Popen", "--allow-any-class"], None),
-    "validate-ckpt-garbage": lambda f, o: (["validate", "--recipe", f["recipe"], "--ckpt_path", f["ckpt_garbage"]],
-                                           ["garbage.ckpt"], None),
+    "fit-class-outside-allow-list": lambda f, o: (
+        ["fit", "--recipe", f["recipe_os"]],
+        ["os-system.yaml", "subprocess.Popen", "--allow-any-class"],
+        None,
+    ),
+    "validate-ckpt-garbage": lambda f, o: (
+        ["validate", "--recipe", f["recipe"], "--ckpt_path", f["ckpt_garbage"]],
+        ["garbage.ckpt"],
+        None,
+    ),
     "fit-data-missing": lambda f, o: (["fit", "--recipe", f["recipe"]], ["no dataset here"], None),
 }
 EVAL_CASES: dict[str, Build] = {
     "eval-model-missing": lambda f, o: (
         ["eval", "--model", f["dir"] / "no model", "--data", f["dataset"], "--out", o / "res", "--no-progress"],
-        ["no model"], o / "res"),
+        ["no model"],
+        o / "res",
+    ),
 }
 
 
@@ -406,13 +432,23 @@ def test_export_and_render_work_with_spaces_and_non_ascii(odd, tmp_path):
 
 def test_render_with_a_two_hour_soundtrack_decodes_only_the_clip(inputs, tmp_path):
     out = tmp_path / "clip.mp4"
-    result = run_cli("render", inputs["good"], "--audio", inputs["wav_2h"], "--out", out, "--size", "96x64",
-                     cwd=tmp_path)
+    result = run_cli(
+        "render", inputs["good"], "--audio", inputs["wav_2h"], "--out", out, "--size", "96x64", cwd=tmp_path
+    )
     assert result.code == 0, result.stderr
     # the same render with a 2 s soundtrack, in the same conditions: the process's own baseline (torch, the
     # renderer and the decoders; it varies with the machine and what earlier tests left in caches)
-    short = run_cli("render", inputs["good"], "--audio", inputs["wav_short"], "--out", tmp_path / "short.mp4",
-                    "--size", "96x64", cwd=tmp_path)
+    short = run_cli(
+        "render",
+        inputs["good"],
+        "--audio",
+        inputs["wav_short"],
+        "--out",
+        tmp_path / "short.mp4",
+        "--size",
+        "96x64",
+        cwd=tmp_path,
+    )
     assert short.code == 0, short.stderr
     # the whole file at the 44.1 kHz mux rate would be 7200 s x 44100 x 4 B = 1.27 GB on top of that baseline
     extra = result.max_rss_mb - short.max_rss_mb
@@ -429,8 +465,23 @@ def test_generate_works_with_spaces_and_non_ascii(odd, tmp_path, model_dir, bran
     shutil.copytree(branch_dirs["speech"], branch)
     speech = speech_wav(odd / "discours ü.wav")
     out = odd / "résultats é"
-    result = run_cli("generate", "--model", model, "--branch", branch, "--speech", speech, "--text", "un geste",
-                     "--steps", "1", "--out", out, "--no-progress", cwd=tmp_path)
+    result = run_cli(
+        "generate",
+        "--model",
+        model,
+        "--branch",
+        branch,
+        "--speech",
+        speech,
+        "--text",
+        "un geste",
+        "--steps",
+        "1",
+        "--out",
+        out,
+        "--no-progress",
+        cwd=tmp_path,
+    )
     assert result.code == 0, result.stderr
     assert sorted(p.name for p in out.iterdir()) == ["motion.json", "motion.npz"]
     assert Motion.load(out / "motion.npz").num_frames == 30
@@ -453,16 +504,37 @@ def test_fit_works_with_spaces_and_non_ascii(odd, tmp_path):
     root = odd / "exécution ü"
     recipe = recipe_file(
         odd / "recette é.yaml",
-        model={"backbone": {"num_layers": 1, "part_dim": 16, "ff_dim": 32, "num_heads": 2, "moe_placement": "none",
-                            "max_frames": 64},
-               "text_width": 32, "text_layers": 1, "text_heads": 2, "text_ff_dim": 64, "warmup_steps": 0},
+        model={
+            "backbone": {
+                "num_layers": 1,
+                "part_dim": 16,
+                "ff_dim": 32,
+                "num_heads": 2,
+                "moe_placement": "none",
+                "max_frames": 64,
+            },
+            "text_width": 32,
+            "text_layers": 1,
+            "text_heads": 2,
+            "text_ff_dim": 64,
+            "warmup_steps": 0,
+        },
         data={"data_dir": str(dataset), "batch_size": 4},
-        trainer={"max_steps": 1, "default_root_dir": str(root), "val_check_interval": 1, "enable_progress_bar": False,
-                 "logger": False, "enable_model_summary": False},
+        trainer={
+            "max_steps": 1,
+            "default_root_dir": str(root),
+            "val_check_interval": 1,
+            "enable_progress_bar": False,
+            "logger": False,
+            "enable_model_summary": False,
+        },
     )
     data = yaml.safe_load(recipe.read_text())
-    data["trainer"]["callbacks"] = [c for c in data["trainer"]["callbacks"] if "RichProgressBar" not in c["class_path"]
-                                    and "LearningRateMonitor" not in c["class_path"]]
+    data["trainer"]["callbacks"] = [
+        c
+        for c in data["trainer"]["callbacks"]
+        if "RichProgressBar" not in c["class_path"] and "LearningRateMonitor" not in c["class_path"]
+    ]
     recipe.write_text(yaml.safe_dump(data))
     result = run_cli("fit", "--recipe", recipe, cwd=tmp_path)
     assert result.code == 0, result.stderr[-3000:]

@@ -25,14 +25,18 @@ def tiny_model(tmp_path_factory) -> Path:
     from motioncraft.models.text_to_motion import TextToMotionModel
 
     torch.manual_seed(0)
-    config = BackboneConfig.named("tiny", num_layers=1, part_dim=16, ff_dim=32, num_heads=2, moe_placement="none", max_frames=64)
+    config = BackboneConfig.named(
+        "tiny", num_layers=1, part_dim=16, ff_dim=32, num_heads=2, moe_placement="none", max_frames=64
+    )
     text = {"backend": {"name": "minilm"}, "width": 32, "num_layers": 1, "num_heads": 2, "dropout": 0.0, "ff_dim": 64}
     return save_model(TextToMotionModel(config, text), tmp_path_factory.mktemp("m") / "model")
 
 
 def _speech(path: Path, seconds: float = 1.0, sr: int = 16000, amplitude: float = 0.3) -> Path:
     t = np.arange(int(seconds * sr)) / sr
-    sf.write(path, (amplitude * np.sin(2 * np.pi * 220 * t) * (0.6 + 0.4 * np.sin(2 * np.pi * 5 * t))).astype(np.float32), sr)
+    sf.write(
+        path, (amplitude * np.sin(2 * np.pi * 220 * t) * (0.6 + 0.4 * np.sin(2 * np.pi * 5 * t))).astype(np.float32), sr
+    )
     return path
 
 
@@ -43,10 +47,29 @@ def _write(path: Path, data: bytes) -> Path:
 
 def test_generate_writes_every_format_and_a_reproducible_sidecar(tiny_model, tmp_path):
     out = tmp_path / "out dir é"  # spaces and non-ASCII in the path
-    args = ["--model", str(tiny_model), "--text", "a person waves", "--seconds", "1", "--steps", "2",
-            "--format", "npz,bvh,mp4,gif", "--out", str(out), "--no-progress"]
+    args = [
+        "--model",
+        str(tiny_model),
+        "--text",
+        "a person waves",
+        "--seconds",
+        "1",
+        "--steps",
+        "2",
+        "--format",
+        "npz,bvh,mp4,gif",
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
     assert main(args) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["motion.bvh", "motion.gif", "motion.json", "motion.mp4", "motion.npz"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "motion.bvh",
+        "motion.gif",
+        "motion.json",
+        "motion.mp4",
+        "motion.npz",
+    ]
     sidecar = json.loads((out / "motion.json").read_text())
     assert sidecar["seed"] == 0 and sidecar["steps"] == 2 and sidecar["frames"] == 30
     assert sidecar["checkpoints"]["backbone_id"] and sidecar["versions"]["torch"]
@@ -59,15 +82,53 @@ def test_generate_writes_every_format_and_a_reproducible_sidecar(tiny_model, tmp
 
 def test_timeline_and_batched_prompts(tiny_model, tmp_path):
     out = tmp_path / "timeline"
-    assert main(["--model", str(tiny_model), "--text", "a person walks forward", "--text", "then sits down", "--at", "0,1",
-                 "--seconds", "2", "--steps", "1", "--out", str(out), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "--model",
+                str(tiny_model),
+                "--text",
+                "a person walks forward",
+                "--text",
+                "then sits down",
+                "--at",
+                "0,1",
+                "--seconds",
+                "2",
+                "--steps",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert [s["text"] for s in json.loads((out / "motion.json").read_text())["timeline"]] == [
-        "a person walks forward", "then sits down"]
+        "a person walks forward",
+        "then sits down",
+    ]
     prompts = tmp_path / "prompts.txt"
     prompts.write_text("a person jumps\n# a comment\na person bows\n")
     batch = tmp_path / "batch"
-    assert main(["--model", str(tiny_model), "--prompts", str(prompts), "--seconds", "1", "--steps", "1",
-                 "--out", str(batch), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "--model",
+                str(tiny_model),
+                "--prompts",
+                str(prompts),
+                "--seconds",
+                "1",
+                "--steps",
+                "1",
+                "--out",
+                str(batch),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert sorted(p.name for p in batch.glob("*.npz")) == ["000_a-person-jumps.npz", "001_a-person-bows.npz"]
 
 
@@ -85,8 +146,21 @@ def test_bad_audio_is_one_clear_error_and_nothing_is_written(model_dir, branch_d
     audio = make(tmp_path)
     out = tmp_path / "out"
     with pytest.raises(error, match=match):
-        main(["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(audio), "--steps", "1",
-              "--out", str(out), "--no-progress"])
+        main(
+            [
+                "--model",
+                str(model_dir),
+                "--branch",
+                str(branch_dirs["speech"]),
+                "--speech",
+                str(audio),
+                "--steps",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
     assert not out.exists() and not list(tmp_path.glob(".out.*"))
 
 
@@ -95,8 +169,20 @@ def test_truncated_audio_is_refused(model_dir, branch_dirs, tmp_path):
     cut = tmp_path / "cut.wav"
     cut.write_bytes(whole.read_bytes()[: whole.stat().st_size // 3])
     with pytest.raises(InputFileError, match="cut.wav"):
-        main(["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(cut), "--steps", "1",
-              "--out", str(tmp_path / "o")])
+        main(
+            [
+                "--model",
+                str(model_dir),
+                "--branch",
+                str(branch_dirs["speech"]),
+                "--speech",
+                str(cut),
+                "--steps",
+                "1",
+                "--out",
+                str(tmp_path / "o"),
+            ]
+        )
 
 
 def test_mp4_with_speech_has_an_audio_stream_of_the_right_duration(model_dir, branch_dirs, tmp_path):
@@ -104,8 +190,26 @@ def test_mp4_with_speech_has_an_audio_stream_of_the_right_duration(model_dir, br
 
     audio = _speech(tmp_path / "talk.wav", seconds=1.5)
     out = tmp_path / "talk"
-    assert main(["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(audio),
-                 "--steps", "1", "--format", "mp4,npz", "--out", str(out), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "--model",
+                str(model_dir),
+                "--branch",
+                str(branch_dirs["speech"]),
+                "--speech",
+                str(audio),
+                "--steps",
+                "1",
+                "--format",
+                "mp4,npz",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     info = probe_video(out / "motion.mp4")
     assert info.has_audio and abs(info.seconds - 1.5) < 0.1
     sidecar = json.loads((out / "motion.json").read_text())
@@ -113,15 +217,32 @@ def test_mp4_with_speech_has_an_audio_stream_of_the_right_duration(model_dir, br
 
 
 @pytest.mark.parametrize("suffix", ["m4a", "webm", "mp4", "mov"])
-def test_phone_browser_and_video_audio_gives_motion_of_its_length(model_dir, branch_dirs, tmp_path, suffix,
-                                                                    encode_media):
+def test_phone_browser_and_video_audio_gives_motion_of_its_length(
+    model_dir, branch_dirs, tmp_path, suffix, encode_media
+):
     from motioncraft.audio import load_audio
 
     media = encode_media(_speech(tmp_path / "talk.wav", seconds=1.7, sr=44100), tmp_path / f"talk.{suffix}")
     samples, sr = load_audio(media, target_sr=16000)
     out = tmp_path / "out"
-    assert main(["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(media),
-                 "--steps", "1", "--out", str(out), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "--model",
+                str(model_dir),
+                "--branch",
+                str(branch_dirs["speech"]),
+                "--speech",
+                str(media),
+                "--steps",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     motion = Motion.load(out / "motion.npz")
     assert abs(motion.num_frames - len(samples) / sr * 30) <= 1 and abs(motion.num_frames - 1.7 * 30) <= 1
 
@@ -130,8 +251,21 @@ def test_a_video_without_sound_is_one_clear_error(model_dir, branch_dirs, tmp_pa
     video = encode_media(None, tmp_path / "screen.mp4", audio=False)
     out = tmp_path / "out"
     with pytest.raises(InputFileError, match="screen.mp4: is a video without a sound track") as err:
-        main(["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(video),
-              "--steps", "1", "--out", str(out), "--no-progress"])
+        main(
+            [
+                "--model",
+                str(model_dir),
+                "--branch",
+                str(branch_dirs["speech"]),
+                "--speech",
+                str(video),
+                "--steps",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
     assert "\n" not in str(err.value) and not out.exists()
 
 
@@ -149,7 +283,9 @@ def test_the_default_npz_opens_upright_in_a_z_up_tool(tiny_model, tmp_path, monk
     standing[:, layout.SLICES["trans"]] = torch.tensor([0.0, 1.3, 0.0])
     monkeypatch.setattr(MotionCraft, "generate", lambda self, *a, **k: Motion(standing.clone()))
     out = tmp_path / "out"
-    assert main(["--model", str(tiny_model), "--text", "a person stands still", "--out", str(out), "--no-progress"]) == 0
+    assert (
+        main(["--model", str(tiny_model), "--text", "a person stands still", "--out", str(out), "--no-progress"]) == 0
+    )
     with np.load(out / "motion.npz", allow_pickle=False) as z:
         root, trans, betas, body = z["root_orient"][0], z["trans"][0], z["betas"], z["pose_body"][0]
     assert not body.any()
@@ -174,16 +310,45 @@ def test_unknown_format_and_existing_output(tiny_model, tmp_path):
     with pytest.raises(OutputExistsError, match="--overwrite"):
         main(["--model", str(tiny_model), "--text", "x", "--out", str(existing)])
     assert (existing / "keep.txt").read_text() == "mine"
-    assert main(["--model", str(tiny_model), "--text", "x", "--seconds", "1", "--steps", "1", "--out", str(existing),
-                 "--overwrite", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "--model",
+                str(tiny_model),
+                "--text",
+                "x",
+                "--seconds",
+                "1",
+                "--steps",
+                "1",
+                "--out",
+                str(existing),
+                "--overwrite",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert not (existing / "keep.txt").exists() and (existing / "motion.npz").exists()
 
 
 def test_the_console_command_prints_one_line_and_exits_2(tiny_model, tmp_path):
     result = subprocess.run(
-        [sys.executable, "-m", "motioncraft.cli.main", "generate", "--model", str(tmp_path / "nope"), "--text", "x",
-         "--out", str(tmp_path / "o")],
-        capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "motioncraft.cli.main",
+            "generate",
+            "--model",
+            str(tmp_path / "nope"),
+            "--text",
+            "x",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode == 2
     lines = [line for line in result.stderr.splitlines() if line.strip()]
@@ -210,14 +375,27 @@ def test_text_generation_to_npz_skips_the_heavy_imports(tiny_model, tmp_path):
 
 def test_guidance_form_flag_reaches_the_sampler_and_the_sidecar(model_dir, branch_dirs, tmp_path):
     speech = _speech(tmp_path / "talk.wav")
-    base = ["--model", str(model_dir), "--branch", str(branch_dirs["speech"]), "--speech", str(speech),
-            "--text", "a person talks", "--steps", "1", "--no-progress"]
+    base = [
+        "--model",
+        str(model_dir),
+        "--branch",
+        str(branch_dirs["speech"]),
+        "--speech",
+        str(speech),
+        "--text",
+        "a person talks",
+        "--steps",
+        "1",
+        "--no-progress",
+    ]
     from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
 
     other = next(f for f in GUIDANCE_FORMS if f != DEFAULT_GUIDANCE_FORM)
     assert main([*base, "--out", str(tmp_path / "default")]) == 0
     assert main([*base, "--guidance-form", other, "--out", str(tmp_path / "other")]) == 0
-    forms = [json.loads((tmp_path / name / "motion.json").read_text())["guidance_form"] for name in ("default", "other")]
+    forms = [
+        json.loads((tmp_path / name / "motion.json").read_text())["guidance_form"] for name in ("default", "other")
+    ]
     assert forms == [DEFAULT_GUIDANCE_FORM, other]
     a, b = (np.load(tmp_path / name / "motion.npz")["poses"] for name in ("default", "other"))
     assert not np.array_equal(a, b)
@@ -227,6 +405,23 @@ def test_guidance_form_flag_reaches_the_sampler_and_the_sidecar(model_dir, branc
 
 def test_a_timeline_prompt_without_frames_is_one_error(tiny_model, tmp_path):
     with pytest.raises(ConfigError, match=r"prompt 2 \('then sits down'\) would get no frames"):
-        main(["--model", str(tiny_model), "--text", "a person walks", "--text", "then sits down", "--at", "0,1.99",
-              "--seconds", "2", "--steps", "1", "--out", str(tmp_path / "o"), "--no-progress"])
+        main(
+            [
+                "--model",
+                str(tiny_model),
+                "--text",
+                "a person walks",
+                "--text",
+                "then sits down",
+                "--at",
+                "0,1.99",
+                "--seconds",
+                "2",
+                "--steps",
+                "1",
+                "--out",
+                str(tmp_path / "o"),
+                "--no-progress",
+            ]
+        )
     assert not (tmp_path / "o").exists()

@@ -47,7 +47,9 @@ def tiny_recipe(tmp_path: Path) -> Path:
 
 
 def test_fit_scans_once(scans, tmp_path):
-    assert dispatch(["fit", "--recipe", str(tiny_recipe(tmp_path)), f"trainer.default_root_dir={tmp_path / 'run'}"]) == 0
+    assert (
+        dispatch(["fit", "--recipe", str(tiny_recipe(tmp_path)), f"trainer.default_root_dir={tmp_path / 'run'}"]) == 0
+    )
     assert (tmp_path / "run" / "model" / "config.json").is_file()
     assert len(scans) == 1, "\n".join(scans)
 

@@ -77,8 +77,21 @@ def test_snake_case_spellings_of_kebab_case_flags_are_accepted() -> None:
 def test_subcommands_accept_them_too() -> None:
     from motioncraft.cli.generate import build_parser
 
-    args = build_parser().parse_args(["--model", "m", "--text", "hi", "--out", "o", "--npz_convention", "mc",
-                                      "--no_progress", "--guidance_form", "independent"])
+    args = build_parser().parse_args(
+        [
+            "--model",
+            "m",
+            "--text",
+            "hi",
+            "--out",
+            "o",
+            "--npz_convention",
+            "mc",
+            "--no_progress",
+            "--guidance_form",
+            "independent",
+        ]
+    )
     assert args.npz_convention == "mc" and args.no_progress and args.guidance_form == "independent"
     data = parsing.ConfigErrorParser(prog="d")
     sub = data.add_subparsers()

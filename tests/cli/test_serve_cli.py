@@ -9,8 +9,9 @@ import textwrap
 
 
 def _run(code: str, tmp_path) -> dict:
-    done = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, cwd=tmp_path,
-                          timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, cwd=tmp_path, timeout=300
+    )
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -36,10 +37,17 @@ def test_help_and_import_load_no_heavy_module(tmp_path):
 
 
 def test_bad_serve_arguments_are_one_line(tmp_path):
-    for argv, message in ((["--model", "m", "--max-queue", "0"], "--max-queue"),
-                          (["--model", str(tmp_path / "nowhere")], "nowhere")):
-        done = subprocess.run([sys.executable, "-m", "motioncraft.cli.main", "serve", *argv], capture_output=True,
-                              text=True, cwd=tmp_path, timeout=300)
+    for argv, message in (
+        (["--model", "m", "--max-queue", "0"], "--max-queue"),
+        (["--model", str(tmp_path / "nowhere")], "nowhere"),
+    ):
+        done = subprocess.run(
+            [sys.executable, "-m", "motioncraft.cli.main", "serve", *argv],
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+            timeout=300,
+        )
         assert done.returncode == 2, done.stderr
         lines = done.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("motioncraft: error:") and message in lines[0]

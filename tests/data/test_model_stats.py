@@ -35,7 +35,10 @@ def test_changed_values_are_measured_and_the_rest_kept(tmp_path):
     # canonical windows face +Z: the forward step (z) averages the speeds over frames 1..59 of each window
     # (frame 0 has step 0), the sideways step (x) is ~0 and floored at 1 mm
     speeds = 0.01 * np.arange(1, 7)
-    assert stats.mean[311] == np.float32(np.mean(speeds) * 59 / 60) or abs(stats.mean[311] - np.mean(speeds) * 59 / 60) < 1e-6
+    assert (
+        stats.mean[311] == np.float32(np.mean(speeds) * 59 / 60)
+        or abs(stats.mean[311] - np.mean(speeds) * 59 / 60) < 1e-6
+    )
     assert abs(stats.mean[309]) < 1e-6 and stats.std[309] == np.float32(STEP_STD_FLOOR)
     assert stats.mean[310] == np.float32(0.9) or abs(stats.mean[310] - 0.9) < 1e-6
     # raw positions spread metres; the steps only centimetres

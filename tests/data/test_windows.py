@@ -80,7 +80,6 @@ def test_fixed_window_counts(tmp_path, seq_factory, write_dataset_dir, window, s
     assert all(ds[i]["num_frames"] == window for i in range(len(ds)))
 
 
-
 class DanceLikeWindows(ModalityWindows):
     modality = "speech"
     default_window = 120

@@ -112,7 +112,9 @@ def test_weights_are_float32_on_the_device_never_float64(float64_off_cpu):
     x = torch.zeros(B, F, D, device="meta")
     with float64_off_cpu() as seen:
         assert motioncraft_guidance_schedule()(t).dtype == torch.float32
-        out = ClassifierFreeGuidance(lambda x_t, t, active: x_t, {"text": motioncraft_guidance_schedule(), "a": 2.0})(x, t)
+        out = ClassifierFreeGuidance(lambda x_t, t, active: x_t, {"text": motioncraft_guidance_schedule(), "a": 2.0})(
+            x, t
+        )
     assert out.dtype == torch.float32 and out.device.type == "meta"
     assert seen == []
 

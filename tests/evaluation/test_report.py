@@ -271,9 +271,15 @@ def test_model_space_rows_get_their_own_table_and_stay_out_of_the_design_and_sca
     default = {"canonical_windows": True, "root_encoding": "velocity", "velocity_loss_weight": 1.0, "loss_weights": {}}
     for r in ablation["rows"]:
         r["model_space"] = dict(default)
-    paper = dict(ablation["rows"][0], name="space-paper", metrics={"top1": summary(0.5, 0.01, 2), "fid": summary(9.0, 0.1, 2)})
-    paper["model_space"] = {"canonical_windows": False, "root_encoding": "absolute", "velocity_loss_weight": 0.0,
-                            "loss_weights": {"trans": 10.0}}
+    paper = dict(
+        ablation["rows"][0], name="space-paper", metrics={"top1": summary(0.5, 0.01, 2), "fid": summary(9.0, 0.1, 2)}
+    )
+    paper["model_space"] = {
+        "canonical_windows": False,
+        "root_encoding": "absolute",
+        "velocity_loss_weight": 0.0,
+        "loss_weights": {"trans": 10.0},
+    }
     ablation["rows"].append(paper)
     text = render_ablation_markdown(ablation)
     design, space = text.split("## (c) Model space and loss")

@@ -306,7 +306,9 @@ def test_the_guidance_form_is_a_protocol_setting(speech_data):
     mc = MotionCraft(base, {"speech": branch})
     rows = {}
     for form in GUIDANCE_FORMS:
-        results = evaluate(mc, speech_data, EvalSettings(task="s2g", repeats=1, steps=1, max_samples=4, guidance_form=form))
+        results = evaluate(
+            mc, speech_data, EvalSettings(task="s2g", repeats=1, steps=1, max_samples=4, guidance_form=form)
+        )
         assert results["protocol"]["guidance_form"] == form
         rows[form] = results["rows"][1]["metrics"]["fid_b"]["mean"]
     assert rows["nested"] != rows["independent"]

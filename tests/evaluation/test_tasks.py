@@ -97,8 +97,9 @@ def gaze_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
             t = np.linspace(0, 2 * np.pi, n)[:, None]
             motion = (0.2 * np.sin(t * (1 + i) + np.arange(FRAME_DIM)[None] * 0.05)).astype(np.float32)
             gaze = rng.uniform(0, 1, (n, 2)).astype(np.float32)
-            writer.add(f"g{i}", motion, np.ones(FRAME_DIM, bool), "test", [f"a person looks {i}"],
-                       features={"gaze": gaze})
+            writer.add(
+                f"g{i}", motion, np.ones(FRAME_DIM, bool), "test", [f"a person looks {i}"], features={"gaze": gaze}
+            )
     return out
 
 
@@ -107,8 +108,10 @@ class Jitter:
 
     def __call__(self, batch, seed):
         g = torch.Generator().manual_seed(seed)
-        return [batch["motion"][i, :n] + 0.05 * torch.randn(n, FRAME_DIM, generator=g)
-                for i, n in enumerate(batch["num_frames"].tolist())]
+        return [
+            batch["motion"][i, :n] + 0.05 * torch.randn(n, FRAME_DIM, generator=g)
+            for i, n in enumerate(batch["num_frames"].tolist())
+        ]
 
 
 def test_a_modality_task_is_built_from_its_spec():

@@ -22,8 +22,9 @@ def noisy_absent(make_motion) -> Motion:
     g = torch.Generator().manual_seed(1)
     for name in ABSENT:
         present[layout.SLICES[name]] = False
-        data[:, layout.SLICES[name]] = torch.randn(data.shape[0], layout.SLICES[name].stop - layout.SLICES[name].start,
-                                                   generator=g)
+        data[:, layout.SLICES[name]] = torch.randn(
+            data.shape[0], layout.SLICES[name].stop - layout.SLICES[name].start, generator=g
+        )
     return Motion(data, motion.fps, present, dict(motion.meta))
 
 

@@ -128,9 +128,28 @@ def test_mutated_npz(work, data):
     loads_or_refuses(load_motion, work / "mutated.npz", data)
 
 
-NPZ_KEYS = ["motion", "fps", "present", "meta", "format_version", "poses", "trans", "betas", "expressions",
-            "mocap_frame_rate", "mocap_framerate", "root_orient", "pose_body", "pose_hand", "pose_jaw", "gender",
-            "model", "surface_model_type", "motioncraft_present", "extra"]
+NPZ_KEYS = [
+    "motion",
+    "fps",
+    "present",
+    "meta",
+    "format_version",
+    "poses",
+    "trans",
+    "betas",
+    "expressions",
+    "mocap_frame_rate",
+    "mocap_framerate",
+    "root_orient",
+    "pose_body",
+    "pose_hand",
+    "pose_jaw",
+    "gender",
+    "model",
+    "surface_model_type",
+    "motioncraft_present",
+    "extra",
+]
 DTYPES = st.sampled_from([np.float32, np.float64, np.int64, np.uint8, np.bool_, np.complex64, "<U8", "S4"])
 WIDTHS = st.sampled_from([0, 1, 3, 10, 50, 63, 90, 100, 156, 165, 300, 322])
 
@@ -147,8 +166,7 @@ def arrays(draw: st.DrawFn) -> np.ndarray:
 
 
 @FUZZ
-@given(contents=st.dictionaries(st.sampled_from(NPZ_KEYS), arrays(), min_size=1, max_size=6),
-       pickled=st.booleans())
+@given(contents=st.dictionaries(st.sampled_from(NPZ_KEYS), arrays(), min_size=1, max_size=6), pickled=st.booleans())
 def test_random_dicts_of_arrays(work, contents, pickled):
     if pickled:  # an object array can only be stored as a pickle: the loader must refuse, not unpickle
         contents["motion"] = np.array([{"a": 1}, None], dtype=object)
@@ -349,8 +367,26 @@ def mutated_bvh(draw: st.DrawFn) -> bytes:
         else:
             tokens = lines[i].split() or [""]
             k = draw(st.integers(0, len(tokens) - 1))
-            tokens[k] = draw(st.sampled_from(["{", "}", "-1", "0", "1e309", "nan", "99999999", "CHANNELS", "JOINT",
-                                               "End", "Site", "Frames:", "x", ""]))
+            tokens[k] = draw(
+                st.sampled_from(
+                    [
+                        "{",
+                        "}",
+                        "-1",
+                        "0",
+                        "1e309",
+                        "nan",
+                        "99999999",
+                        "CHANNELS",
+                        "JOINT",
+                        "End",
+                        "Site",
+                        "Frames:",
+                        "x",
+                        "",
+                    ]
+                )
+            )
             lines[i] = " ".join(tokens)
         if not lines:
             break

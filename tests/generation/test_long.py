@@ -26,8 +26,20 @@ def smooth_model(tmp_path_factory):
     torch.manual_seed(0)
     module = TextToMotionTraining(
         size="tiny",
-        backbone={"num_layers": 2, "part_dim": 16, "ff_dim": 32, "num_heads": 2, "moe_placement": "none", "max_frames": 64},
-        text_width=32, text_layers=1, text_heads=2, text_ff_dim=64, cond_dropout=0.2, lr=3e-3,
+        backbone={
+            "num_layers": 2,
+            "part_dim": 16,
+            "ff_dim": 32,
+            "num_heads": 2,
+            "moe_placement": "none",
+            "max_frames": 64,
+        },
+        text_width=32,
+        text_layers=1,
+        text_heads=2,
+        text_ff_dim=64,
+        cond_dropout=0.2,
+        lr=3e-3,
     )
     g = torch.Generator().manual_seed(0)
     t = torch.arange(64) / 30.0
@@ -36,8 +48,12 @@ def smooth_model(tmp_path_factory):
         freq = 0.5 + 0.25 * i
         phase = torch.rand(FRAME_DIM, generator=g) * 6.28
         motion[i] = 0.8 * torch.sin(2 * torch.pi * freq * t[:, None] + phase)
-    batch = {"motion": motion, "frame_mask": torch.ones(8, 64, dtype=torch.bool),
-             "present": torch.ones(8, FRAME_DIM, dtype=torch.bool), "caption": [f"a person sways at pace {i}" for i in range(8)]}
+    batch = {
+        "motion": motion,
+        "frame_mask": torch.ones(8, 64, dtype=torch.bool),
+        "present": torch.ones(8, FRAME_DIM, dtype=torch.bool),
+        "caption": [f"a person sways at pace {i}" for i in range(8)],
+    }
     optimizer = torch.optim.Adam([p for p in module.parameters() if p.requires_grad], lr=3e-3)
     module.train()
     for _ in range(300):
@@ -47,7 +63,9 @@ def smooth_model(tmp_path_factory):
         optimizer.step()
     module.model.set_statistics(torch.zeros(FRAME_DIM), torch.full((FRAME_DIM,), 0.3))
     folder = tmp_path_factory.mktemp("smooth") / "model"
-    return save_model(module.model, folder, extra={"diffusion": {"num_steps": 1000, "beta_start": 1e-4, "beta_end": 0.02}})
+    return save_model(
+        module.model, folder, extra={"diffusion": {"num_steps": 1000, "beta_start": 1e-4, "beta_end": 0.02}}
+    )
 
 
 def _velocity_jumps(data: torch.Tensor) -> np.ndarray:
@@ -63,7 +81,9 @@ def _velocity_jumps(data: torch.Tensor) -> np.ndarray:
 def test_window_seams_are_no_rougher_than_window_interiors(smooth_model):
     pipe = MotionCraft.load(smooth_model, device="cpu")
     seconds, window, overlap = 8.0, 64, 16
-    motion = pipe.generate("a person sways at pace 3", seconds=seconds, seed=0, steps=20, window=window, overlap=overlap)
+    motion = pipe.generate(
+        "a person sways at pace 3", seconds=seconds, seed=0, steps=20, window=window, overlap=overlap
+    )
     assert motion.num_frames == 240
     jumps = _velocity_jumps(motion.data)
     windows = plan_windows([(0, 240)], window, overlap)
@@ -102,8 +122,13 @@ _PEAK = textwrap.dedent(
 @pytest.mark.slow  # two fresh processes generating 20 s and 180 s
 def test_peak_memory_does_not_grow_with_length(model_dir):
     def growth(seconds: float) -> int:
-        out = subprocess.run([sys.executable, "-c", _PEAK, str(model_dir), str(seconds)],
-                             capture_output=True, text=True, timeout=300, check=True)
+        out = subprocess.run(
+            [sys.executable, "-c", _PEAK, str(model_dir), str(seconds)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=True,
+        )
         return int(out.stdout.strip().splitlines()[-1])  # KiB
 
     short, long = growth(20.0), growth(180.0)

@@ -72,8 +72,12 @@ def test_text_and_music_combine_with_their_own_guidance(pipe):
     sr = 22050
     t = np.arange(int(1.0 * sr)) / sr
     beat = (np.sin(2 * np.pi * 2 * t) > 0.95).astype(np.float32) * 0.8 + 0.05 * np.sin(2 * np.pi * 440 * t)
-    a = pipe.generate("a dancer dances", music=(beat.astype(np.float32), sr), seed=1, steps=STEPS, guidance={"music": 1.0})
-    b = pipe.generate("a dancer dances", music=(beat.astype(np.float32), sr), seed=1, steps=STEPS, guidance={"music": 4.0})
+    a = pipe.generate(
+        "a dancer dances", music=(beat.astype(np.float32), sr), seed=1, steps=STEPS, guidance={"music": 1.0}
+    )
+    b = pipe.generate(
+        "a dancer dances", music=(beat.astype(np.float32), sr), seed=1, steps=STEPS, guidance={"music": 4.0}
+    )
     assert a.num_frames == b.num_frames == 30
     assert not torch.equal(a.data, b.data)
 

@@ -14,8 +14,11 @@ from motioncraft.errors import ConfigError
 
 def test_the_default_text_schedule_spans_the_models_own_diffusion_steps(model_dir, tmp_path):
     # on 7fcffa7 a 100-step model got w(t) = 1 + 6.5 t / 1000: at most 1.64 instead of 7.5
-    short = save_model(load_model(model_dir), tmp_path / "model",
-                       extra={"diffusion": {"num_steps": 100, "beta_start": 1e-3, "beta_end": 0.05}})
+    short = save_model(
+        load_model(model_dir),
+        tmp_path / "model",
+        extra={"diffusion": {"num_steps": 100, "beta_start": 1e-3, "beta_end": 0.05}},
+    )
     pipe = motioncraft.load(short, device="cpu")
     schedule = pipe._guidance(None, ["text"])["text"]
     assert schedule == LinearGuidanceSchedule(1.0, 6.5, 100)
@@ -66,7 +69,9 @@ def test_independent_guidance_evaluates_each_condition_alone(speech_pipe, monkey
 def test_the_default_form_is_the_measured_one_and_recorded(speech_pipe, monkeypatch):
     assert DEFAULT_GUIDANCE_FORM in GUIDANCE_FORMS
     default = speech_pipe.generate("a person talks", speech=_speech(), steps=2, seed=0)
-    chosen = speech_pipe.generate("a person talks", speech=_speech(), steps=2, seed=0, guidance_form=DEFAULT_GUIDANCE_FORM)
+    chosen = speech_pipe.generate(
+        "a person talks", speech=_speech(), steps=2, seed=0, guidance_form=DEFAULT_GUIDANCE_FORM
+    )
     other = next(f for f in GUIDANCE_FORMS if f != DEFAULT_GUIDANCE_FORM)
     different = speech_pipe.generate("a person talks", speech=_speech(), steps=2, seed=0, guidance_form=other)
     assert torch.equal(default.data, chosen.data) and not torch.equal(default.data, different.data)

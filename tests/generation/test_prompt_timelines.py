@@ -26,7 +26,9 @@ def oracle(model_dir):
 
     def encode_text(captions):
         code = torch.tensor([[0.0 if c is None else float(CAPTIONS.index(c) + 1)] for c in captions])
-        return TextCondition(code[:, :, None].expand(-1, 1, 4).clone(), torch.tensor([[c is not None] for c in captions]))
+        return TextCondition(
+            code[:, :, None].expand(-1, 1, 4).clone(), torch.tensor([[c is not None] for c in captions])
+        )
 
     def forward(x_t, t, text, frame_mask=None, block_residuals=None):
         code = torch.where(text.mask[:, 0], text.tokens[:, 0, 0], torch.zeros(()))

@@ -24,7 +24,6 @@ BACKBONE, TEXT, ENCODER = dict(TINY_BACKBONE), dict(TINY_TEXT), dict(TINY_ENCODE
 SPECS = Registry.discover().specs()
 
 
-
 @pytest.fixture(scope="module")
 def base() -> TextToMotionModel:
     torch.manual_seed(0)

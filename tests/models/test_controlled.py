@@ -21,7 +21,6 @@ SPECS = Registry.discover().specs()
 FRAMES = 12
 
 
-
 @pytest.fixture(scope="module")
 def base() -> TextToMotionModel:
     torch.manual_seed(0)

@@ -80,9 +80,7 @@ def test_encode_decode_round_trip(canonical, root):
     back = rep.decode(values, anchor)
     # compare rotations as matrices (axis-angle of the same rotation is not unique)
     torch.testing.assert_close(back[..., SLICES["trans"]], m[..., SLICES["trans"]], **TOL64)
-    torch.testing.assert_close(
-        axis_angle_to_matrix(back[..., :3]), axis_angle_to_matrix(m[..., :3]), **TOL64
-    )
+    torch.testing.assert_close(axis_angle_to_matrix(back[..., :3]), axis_angle_to_matrix(m[..., :3]), **TOL64)
     others = [i for i in range(FRAME_DIM) if i not in (0, 1, 2, 309, 310, 311)]
     assert torch.equal(back[..., others], m[..., others])
 

@@ -119,7 +119,9 @@ def test_amass_split_keys(tmp_path: Path) -> None:
     m = load_motion(_write(tmp_path, {**split, **base}, "body.npz"))
     np.testing.assert_array_equal(m.slot("pose_body").numpy(), split["pose_body"].astype(np.float32))
     root, _ = _independent_z_to_y(split["root_orient"], base["trans"], np.zeros(10))
-    assert (Rotation.from_rotvec(m.root_orient.double().numpy()).inv() * Rotation.from_rotvec(root)).magnitude().max() < 1e-6
+    assert (
+        Rotation.from_rotvec(m.root_orient.double().numpy()).inv() * Rotation.from_rotvec(root)
+    ).magnitude().max() < 1e-6
     assert torch.equal(m.present, _present("root_orient", "pose_body", "trans"))  # no hands, no jaw in the file
     full = {
         **split,
@@ -237,8 +239,16 @@ def test_a_hand_built_amass_standing_figure_reads_upright(tmp_path: Path) -> Non
     poses = np.zeros((frames, 165))
     poses[:, 0:3] = [math.pi / 2, 0.0, 0.0]  # how AMASS stores a person standing in its Z-up world
     trans = np.tile([0.2, 0.3, 0.95], (frames, 1))
-    path = _write(tmp_path, {"poses": poses, "trans": trans, "betas": np.zeros(16), "mocap_frame_rate": 120.0,
-                             "gender": np.bytes_(b"neutral")})
+    path = _write(
+        tmp_path,
+        {
+            "poses": poses,
+            "trans": trans,
+            "betas": np.zeros(16),
+            "mocap_frame_rate": 120.0,
+            "gender": np.bytes_(b"neutral"),
+        },
+    )
     m = load_motion(path)
     torch.testing.assert_close(m.root_orient, torch.zeros(frames, 3), atol=1e-6, rtol=0)
     joints = joint_positions(m.data.double())

@@ -65,8 +65,9 @@ def test_a_hand_built_z_up_standing_figure_stands_upright_in_y_up() -> None:
     assert torch.linalg.vector_norm(joints[HEAD, [0, 2]] - feet[[0, 2]]) < 0.1
     # the pelvis is where the Z-up file put it, turned: (x, y, z) -> (x, z, -y)
     pelvis_z_up = torch.tensor([0.4, -0.2, 0.95], dtype=torch.float64) + _rest_pelvis()
-    torch.testing.assert_close(joints[0], pelvis_z_up[[0, 2, 1]] * torch.tensor([1.0, 1.0, -1.0], dtype=torch.float64),
-                               atol=1e-6, rtol=0)
+    torch.testing.assert_close(
+        joints[0], pelvis_z_up[[0, 2, 1]] * torch.tensor([1.0, 1.0, -1.0], dtype=torch.float64), atol=1e-6, rtol=0
+    )
 
 
 def _rest_pelvis() -> torch.Tensor:

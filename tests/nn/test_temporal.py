@@ -23,8 +23,14 @@ from motioncraft.nn.temporal import align_to_motion, check_encoder_inputs, defau
 class TinyEncoder(TemporalConvEncoder):
     """A linear input layer on the shared stack."""
 
-    def __init__(self, feature_dim: int = 3, out_dim: int = 8, feature_rate: float = 30.0, motion_fps: float = 30.0,
-                 **options: object):
+    def __init__(
+        self,
+        feature_dim: int = 3,
+        out_dim: int = 8,
+        feature_rate: float = 30.0,
+        motion_fps: float = 30.0,
+        **options: object,
+    ):
         defaults = {"hidden_dim": 16, "num_layers": 2, "kernel_size": 3, "groups": 4, "dropout": 0.0}
         options = {**defaults, **options}
         super().__init__(feature_dim, out_dim, feature_rate, motion_fps, **options)  # type: ignore[arg-type]

@@ -309,7 +309,9 @@ def test_diagnose_imports_the_beat_reader_and_the_plugin_metrics() -> None:
     spec = make_spec("beaty", beats_ref="json:loads", metric_refs=("torchmetrics:MeanMetric", "json:dumps"))
     checks = diagnose(discover(FakeEntryPoint("beaty", spec)).records[0])
     assert [(c.label, c.ok) for c in checks if c.label in ("beat reader", "metric")] == [
-        ("beat reader", True), ("metric", True), ("metric", False)
+        ("beat reader", True),
+        ("metric", True),
+        ("metric", False),
     ]
     assert "json:dumps is not a torchmetrics.Metric class" in checks[-1].detail
     missing = make_spec("beaty", beats_ref="no_such_mod_zz:beats")

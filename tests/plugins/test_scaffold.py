@@ -219,7 +219,9 @@ def installed(tmp_path):
         run([sys.executable, "-m", "pip", "uninstall", "-y", "-q", DIST], tmp_path)
 
 
-def test_installed_package_is_listed_passes_its_own_tests_trains_generates_and_is_scored(installed, tmp_path, model_dir):
+def test_installed_package_is_listed_passes_its_own_tests_trains_generates_and_is_scored(
+    installed, tmp_path, model_dir
+):
     cli = [sys.executable, "-m", "motioncraft.cli.main"]
     listed = run([*cli, "plugins", "list", "--json"], tmp_path)
     assert listed.returncode == 0, listed.stderr

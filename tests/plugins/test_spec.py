@@ -134,7 +134,11 @@ def test_a_version_1_spec_is_read_with_the_defaults_of_the_new_fields() -> None:
     old = replace(_valid(), api_version=1)
     assert old.problems() == []
     assert (old.window, old.stride, old.metrics, old.beats_ref, old.metric_refs) == (
-        64, 64, ("fid_h", "fid_b", "diversity"), None, ()
+        64,
+        64,
+        ("fid_h", "fid_b", "diversity"),
+        None,
+        (),
     )
 
 

@@ -50,7 +50,9 @@ def test_the_root_path_is_drawn_in_the_subjects_initial_frame():
     xy, travel, path = root_path(Motion(data.float()))
     assert xy[0].tolist() == pytest.approx([0.0, 0.0], abs=0.0)
     assert xy[-1] == pytest.approx([0.5, 2.0], abs=1e-6)  # to its right, ahead
-    assert travel == pytest.approx(math.hypot(2.0, 0.5), rel=1e-6) and path == pytest.approx(59 / 30 + math.hypot(1 / 30, 0.5), rel=1e-5)
+    assert travel == pytest.approx(math.hypot(2.0, 0.5), rel=1e-6) and path == pytest.approx(
+        59 / 30 + math.hypot(1 / 30, 0.5), rel=1e-5
+    )
     shaking = torch.zeros(frames, 322, dtype=torch.float64)
     shaking[:, SLICES["trans"].start] = 0.01 * (1 - 2 * (torch.arange(frames, dtype=torch.float64) % 2))
     _, travel, path = root_path(Motion(shaking.float()))

@@ -139,11 +139,22 @@ def _real_layout_amass_standing(path, frames: int = 12):
     trans = np.c_[np.linspace(0, 0.5, frames), np.zeros(frames), np.full(frames, 0.95)]
     np.savez(
         path,
-        gender=np.array("neutral"), surface_model_type=np.array("smplx"), mocap_frame_rate=np.array(120.0),
-        mocap_time_length=np.array(frames / 120), markers_latent=np.zeros((53, 3)),
-        latent_labels=np.array(["C7"] * 53), markers_latent_vids=np.zeros(53, np.int64), trans=trans, poses=poses,
-        betas=rng.normal(scale=0.5, size=16), num_betas=np.array(16), root_orient=poses[:, 0:3],
-        pose_body=poses[:, 3:66], pose_hand=poses[:, 75:165], pose_jaw=poses[:, 66:69], pose_eye=poses[:, 69:75],
+        gender=np.array("neutral"),
+        surface_model_type=np.array("smplx"),
+        mocap_frame_rate=np.array(120.0),
+        mocap_time_length=np.array(frames / 120),
+        markers_latent=np.zeros((53, 3)),
+        latent_labels=np.array(["C7"] * 53),
+        markers_latent_vids=np.zeros(53, np.int64),
+        trans=trans,
+        poses=poses,
+        betas=rng.normal(scale=0.5, size=16),
+        num_betas=np.array(16),
+        root_orient=poses[:, 0:3],
+        pose_body=poses[:, 3:66],
+        pose_hand=poses[:, 75:165],
+        pose_jaw=poses[:, 66:69],
+        pose_eye=poses[:, 69:75],
     )
     return path
 

@@ -84,8 +84,14 @@ def test_weights_of_another_size_name_the_tensor(tmp_path, minilm_dir):
 
 
 def test_missing_weight_is_named():
-    config = BertConfig(vocab_size=10, hidden_size=8, num_hidden_layers=1, num_attention_heads=2,
-                        intermediate_size=16, max_position_embeddings=12)
+    config = BertConfig(
+        vocab_size=10,
+        hidden_size=8,
+        num_hidden_layers=1,
+        num_attention_heads=2,
+        intermediate_size=16,
+        max_position_embeddings=12,
+    )
     full = BertEncoder(config)
     with pytest.raises(ConfigError, match="no weight embeddings.word_embeddings.weight"):
         full.load_hf_state_dict({})

@@ -12,7 +12,14 @@ from motioncraft.data.store import DatasetWriter
 from motioncraft.motion.layout import FRAME_DIM, SLICES
 
 #: a backbone small enough to train in seconds on a CPU
-TINY_BACKBONE = {"num_layers": 1, "part_dim": 16, "ff_dim": 32, "num_heads": 2, "moe_placement": "none", "max_frames": 64}
+TINY_BACKBONE = {
+    "num_layers": 1,
+    "part_dim": 16,
+    "ff_dim": 32,
+    "num_heads": 2,
+    "moe_placement": "none",
+    "max_frames": 64,
+}
 TINY_TEXT = {"text_width": 32, "text_layers": 1, "text_heads": 2, "text_ff_dim": 64}
 
 
@@ -57,7 +64,9 @@ def write_dataset(out: Path, num: int = 12, seed: int = 0) -> Path:
             motion = (0.3 * np.sin(t * (1 + i % 3) + np.arange(FRAME_DIM)[None] * 0.05)).astype(np.float32)
             motion[:, ~present] = 0
             split = "train" if i < num - 4 else ("val" if i < num - 2 else "test")
-            writer.add(f"s{i:02d}", motion=motion, present=present, split=split, captions=[f"a person does move {i % 3}"])
+            writer.add(
+                f"s{i:02d}", motion=motion, present=present, split=split, captions=[f"a person does move {i % 3}"]
+            )
     return out
 
 

@@ -25,7 +25,6 @@ BACKBONE, TEXT, ENCODER = dict(TINY_BACKBONE), dict(TINY_TEXT), dict(TINY_ENCODE
 SPECS = Registry.discover().specs()
 
 
-
 @pytest.fixture(scope="module")
 def bundle(tmp_path_factory) -> Path:
     """A stage-1 model bundle with dropout (so eval mode matters) and non-trivial statistics."""
@@ -259,7 +258,9 @@ def test_a_sequence_without_caption_trains_as_an_unconditional_text_row(bundle, 
     mod = module(bundle, cond_dropout=0.0).train()
     seen: list[list] = []
     original = mod.model.base.encode_text
-    monkeypatch.setattr(mod.model.base, "encode_text", lambda captions: seen.append(list(captions)) or original(captions))
+    monkeypatch.setattr(
+        mod.model.base, "encode_text", lambda captions: seen.append(list(captions)) or original(captions)
+    )
     data = MotionDataModule(str(dataset), task="s2g", window=32, stride=32, batch_size=2)
     data.setup("fit")
     batch = next(iter(data.train_dataloader()))
@@ -268,19 +269,33 @@ def test_a_sequence_without_caption_trains_as_an_unconditional_text_row(bundle, 
     assert torch.isfinite(out["loss"]) and seen == [[None, "a person talks"]]
 
 
-@pytest.mark.parametrize(("modality", "parts"), [("speech", ("left_hand", "right_hand", "face")),
-                                                 ("music", ("left_hand", "right_hand"))])
+@pytest.mark.parametrize(
+    ("modality", "parts"), [("speech", ("left_hand", "right_hand", "face")), ("music", ("left_hand", "right_hand"))]
+)
 def test_local_parts_unfreeze_trains_only_the_parts_the_control_drives(bundle, dataset, tmp_path, modality, parts):
     # the paper's Local-Unfreeze ✓ row, which 7fcffa7 could not select
     mod = module(bundle, modality=modality, unfreeze="local_parts", weight_decay=0.1).train()
     assert mod.local_parts == parts == SPECS[modality].branch.local_parts
     backbone = mod.model.base.backbone
-    masks = {f"backbone.{layer}.{k}": v for layer in ("encoder", "decoder")
-             for k, v in getattr(backbone, layer).part_masks(parts).items()}
+    masks = {
+        f"backbone.{layer}.{k}": v
+        for layer in ("encoder", "decoder")
+        for k, v in getattr(backbone, layer).part_masks(parts).items()
+    }
     task = "s2g" if modality == "speech" else "m2d"
-    trainer = L.Trainer(max_steps=3, accelerator="cpu", devices=1, logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False, limit_val_batches=0,
-                        num_sanity_val_steps=0, callbacks=[ExportBranch()], default_root_dir=str(tmp_path))
+    trainer = L.Trainer(
+        max_steps=3,
+        accelerator="cpu",
+        devices=1,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        limit_val_batches=0,
+        num_sanity_val_steps=0,
+        callbacks=[ExportBranch()],
+        default_root_dir=str(tmp_path),
+    )
     trainer.fit(mod, datamodule=MotionDataModule(str(dataset), task=task, window=32, stride=32, batch_size=4))
     original = load_model(bundle).state_dict()
     after = mod.model.base.state_dict()

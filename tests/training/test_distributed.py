@@ -18,8 +18,16 @@ pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="gloo DDP via su
 
 def _fit(recipe: Path, *extra: str) -> subprocess.CompletedProcess:
     cmd = [
-        sys.executable, "-m", "motioncraft.cli.main", "fit", "--recipe", str(recipe),
-        "trainer.strategy=ddp", "trainer.devices=2", "trainer.accelerator=cpu", *extra,
+        sys.executable,
+        "-m",
+        "motioncraft.cli.main",
+        "fit",
+        "--recipe",
+        str(recipe),
+        "trainer.strategy=ddp",
+        "trainer.devices=2",
+        "trainer.accelerator=cpu",
+        *extra,
     ]
     env = {**os.environ, "PL_DISABLE_FORK": "1", "OMP_NUM_THREADS": "1"}
     return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)

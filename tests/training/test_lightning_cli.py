@@ -35,7 +35,9 @@ def test_class_paths_outside_the_allow_list_are_refused():
     recipe = {"model": {"class_path": "os.system", "init_args": {}}}
     with pytest.raises(ConfigError, match="os.system"):
         check_class_paths(recipe, ("motioncraft", "torch"), source="r.yaml")
-    check_class_paths({"model": {"class_path": "motioncraft.training.TextToMotionTraining"}}, ("motioncraft",), source="r")
+    check_class_paths(
+        {"model": {"class_path": "motioncraft.training.TextToMotionTraining"}}, ("motioncraft",), source="r"
+    )
 
 
 def test_parser_errors_condense_to_the_key_and_problem():
@@ -79,13 +81,27 @@ def _write_recipe(tmp_path: Path, dataset: Path, **model_args) -> Path:
     root = tmp_path / "run"
     recipe["data"]["init_args"].update({"data_dir": str(dataset), "batch_size": 4})
     recipe["trainer"].update(
-        {"max_steps": 4, "default_root_dir": str(root), "val_check_interval": 2, "log_every_n_steps": 1,
-         "enable_progress_bar": False}
+        {
+            "max_steps": 4,
+            "default_root_dir": str(root),
+            "val_check_interval": 2,
+            "log_every_n_steps": 1,
+            "enable_progress_bar": False,
+        }
     )
-    recipe["trainer"]["logger"] = [{"class_path": "lightning.pytorch.loggers.CSVLogger", "init_args": {"save_dir": str(root)}}]
+    recipe["trainer"]["logger"] = [
+        {"class_path": "lightning.pytorch.loggers.CSVLogger", "init_args": {"save_dir": str(root)}}
+    ]
     recipe["trainer"]["callbacks"] = [
-        {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
-         "init_args": {"dirpath": str(root / "checkpoints"), "save_last": True, "every_n_train_steps": 2, "save_top_k": -1}},
+        {
+            "class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
+            "init_args": {
+                "dirpath": str(root / "checkpoints"),
+                "save_last": True,
+                "every_n_train_steps": 2,
+                "save_top_k": -1,
+            },
+        },
         {"class_path": "motioncraft.training.ExportModel"},
     ]
     path = tmp_path / "recipe.yaml"

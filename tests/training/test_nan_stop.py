@@ -53,13 +53,25 @@ def poisoned_recipe(tmp_path: Path, tiny_dataset: Path, monkeypatch) -> tuple[Pa
     recipe["data"]["init_args"].update({"data_dir": str(tiny_dataset), "batch_size": 4})
     root = tmp_path / "run"
     recipe["trainer"].update(
-        {"max_steps": 6, "default_root_dir": str(root), "val_check_interval": 2, "enable_progress_bar": False,
-         "enable_model_summary": False, "logger": False}
+        {
+            "max_steps": 6,
+            "default_root_dir": str(root),
+            "val_check_interval": 2,
+            "enable_progress_bar": False,
+            "enable_model_summary": False,
+            "logger": False,
+        }
     )
     recipe["trainer"]["callbacks"] = [
-        {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
-         "init_args": {"dirpath": str(root / "checkpoints"), "save_last": True, "every_n_train_steps": 2,
-                       "save_top_k": -1}},
+        {
+            "class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
+            "init_args": {
+                "dirpath": str(root / "checkpoints"),
+                "save_last": True,
+                "every_n_train_steps": 2,
+                "save_top_k": -1,
+            },
+        },
         {"class_path": "motioncraft.training.ExportModel"},
         {"class_path": "poison_callbacks.NanAt", "init_args": {"step": POISON_STEP}},
     ]
@@ -92,12 +104,19 @@ def test_nan_loss_stops_with_one_line_naming_step_and_batch(poisoned_recipe):
 
 def test_nan_loss_through_the_cli_exits_2(poisoned_recipe, tmp_path):
     recipe, root = poisoned_recipe
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]),
-           "OMP_NUM_THREADS": "1"}
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]),
+        "OMP_NUM_THREADS": "1",
+    }
     env.pop("MOTIONCRAFT_DEBUG", None)
     result = subprocess.run(
         [sys.executable, "-m", "motioncraft.cli.main", "fit", "--recipe", str(recipe), "--allow-any-class"],
-        capture_output=True, text=True, timeout=300, env=env, cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        cwd=tmp_path,
     )
     assert result.returncode == 2, result.stderr[-3000:]
     assert "Traceback" not in result.stderr

@@ -65,10 +65,14 @@ def mcbench(tmp_path_factory) -> dict[str, Path]:
     rows = [f"{KIT},0,60,000000.npy", f"{KIT},20,100,000001.npy", f"{KIT},40,117,000002.npy",
             f"{CMU},0,80,000003.npy", f"{CMU},30,150,000004.npy", f"{CMU},10,70,000005.npy"]  # fmt: skip
     hml_src = write_humanml3d_source(
-        tmp / "src-hml", rows, texts, {"train": ["000000", "000001", "000003", "000004"], "val": ["000002"],
-                                       "test": ["000005"]},  # fmt: skip
-        {"KIT/3/kick_high_left02_stageii.npz": (KnownMotion(1, face=False), 120.0, 720),
-         "CMU/01/01_01_stageii.npz": (KnownMotion(2, face=False), 60.0, 480)},  # fmt: skip
+        tmp / "src-hml",
+        rows,
+        texts,
+        {"train": ["000000", "000001", "000003", "000004"], "val": ["000002"], "test": ["000005"]},  # fmt: skip
+        {
+            "KIT/3/kick_high_left02_stageii.npz": (KnownMotion(1, face=False), 120.0, 720),
+            "CMU/01/01_01_stageii.npz": (KnownMotion(2, face=False), 60.0, 480),
+        },  # fmt: skip
     )
     beat2_src = write_beat2_source(
         tmp / "src-beat2",
@@ -77,7 +81,8 @@ def mcbench(tmp_path_factory) -> dict[str, Path]:
     label = {"name": "Wildfire", "style1": "Popping", "style2": "Street"}
     smplh = {"face": False, "jaw": False, "betas": False}
     fd_src = write_finedance_source(
-        tmp / "src-fd", {i: (KnownMotion(20 + n, **smplh), 150, label) for n, i in enumerate(("001", "002", "003", "063"))}
+        tmp / "src-fd",
+        {i: (KnownMotion(20 + n, **smplh), 150, label) for n, i in enumerate(("001", "002", "003", "063"))},
     )
     return {
         "humanml3d": humanml3d.build(tmp / "humanml3d", src=hml_src, progress=False),

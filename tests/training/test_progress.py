@@ -23,12 +23,26 @@ def test_the_quick_start_fit_prints_steps_and_no_noise(tmp_path: Path) -> None:
     """The stage-1 training of ``motioncraft quickstart`` (same recipe, same entry point), tiny and short."""
     data = write_dataset(tmp_path / "data")
     tiny = ["model.backbone.num_layers=1", "model.backbone.part_dim=16", "model.text_width=32", "model.text_ff_dim=64"]
-    args = ["--recipe", "t2m/quickstart-synth", f"data.data_dir={data}", "data.batch_size=4", "seed_everything=0",
-            f"trainer.default_root_dir={tmp_path / 'run'}", "trainer.max_steps=4", "trainer.val_check_interval=2",
-            "trainer.log_every_n_steps=1", *tiny]
+    args = [
+        "--recipe",
+        "t2m/quickstart-synth",
+        f"data.data_dir={data}",
+        "data.batch_size=4",
+        "seed_everything=0",
+        f"trainer.default_root_dir={tmp_path / 'run'}",
+        "trainer.max_steps=4",
+        "trainer.val_check_interval=2",
+        "trainer.log_every_n_steps=1",
+        *tiny,
+    ]
     script = f"from motioncraft.cli.train import run\nraise SystemExit(run('fit', {args!r}))\n"
-    result = subprocess.run([sys.executable, "-W", "default", "-c", script], capture_output=True, text=True,
-                            timeout=600, env={**os.environ, "COLUMNS": "100"})
+    result = subprocess.run(
+        [sys.executable, "-W", "default", "-c", script],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "COLUMNS": "100"},
+    )
     out = result.stdout + result.stderr
     assert result.returncode == 0, out
     assert "step" in out and "4/4" in out, out  # one bar for the run, counted in optimizer steps

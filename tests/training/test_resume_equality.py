@@ -40,7 +40,9 @@ def _dataset(out: Path, num: int = 10) -> Path:
             motion = (0.3 * np.sin(t * (1 + i % 3) + np.arange(FRAME_DIM)[None] * 0.05)).astype(np.float32)
             motion[:, ~present] = 0
             split = "train" if i < num - 2 else "val"
-            captions = [f"a person moves {word}" for word in ("slowly", "quickly", "forward", "in circles")[: 1 + i % 4]]
+            captions = [
+                f"a person moves {word}" for word in ("slowly", "quickly", "forward", "in circles")[: 1 + i % 4]
+            ]
             writer.add(f"s{i:02d}", motion=motion, present=present, split=split, captions=captions)
     return out
 
@@ -55,13 +57,26 @@ def _recipe(tmp_path: Path, name: str, dataset: Path, sampling: str = "items") -
     )
     root = tmp_path / name
     recipe["trainer"].update(
-        {"max_steps": 6, "default_root_dir": str(root), "val_check_interval": 2, "log_every_n_steps": 1,
-         "enable_progress_bar": False, "enable_model_summary": False, "logger": False}
+        {
+            "max_steps": 6,
+            "default_root_dir": str(root),
+            "val_check_interval": 2,
+            "log_every_n_steps": 1,
+            "enable_progress_bar": False,
+            "enable_model_summary": False,
+            "logger": False,
+        }
     )
     recipe["trainer"]["callbacks"] = [
-        {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
-         "init_args": {"dirpath": str(root / "checkpoints"), "save_last": True, "every_n_train_steps": 3,
-                       "save_top_k": -1}},
+        {
+            "class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
+            "init_args": {
+                "dirpath": str(root / "checkpoints"),
+                "save_last": True,
+                "every_n_train_steps": 3,
+                "save_top_k": -1,
+            },
+        },
         {"class_path": "motioncraft.training.ExportModel"},
     ]
     path = tmp_path / f"{name}.yaml"

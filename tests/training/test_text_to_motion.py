@@ -86,7 +86,9 @@ def test_bad_hyperparameters_are_config_errors():
 
 def test_checkpoint_of_another_size_is_refused_with_the_difference():
     module = tiny_module()
-    other = tiny_module(backbone={"num_layers": 2, "part_dim": 16, "ff_dim": 32, "num_heads": 2, "moe_placement": "none"})
+    other = tiny_module(
+        backbone={"num_layers": 2, "part_dim": 16, "ff_dim": 32, "num_heads": 2, "moe_placement": "none"}
+    )
     checkpoint = {"hyper_parameters": dict(other.hparams), "state_dict": other.state_dict()}
     with pytest.raises(ConfigError, match="num_layers"):
         module.on_load_checkpoint(checkpoint)
@@ -186,11 +188,20 @@ def test_checkpoint_written_before_the_rename_still_loads(tmp_path):
 
     torch.manual_seed(0)
     module = tiny_module()
-    hparams = {"_class_path": "motioncraft.training.TextToMotion",
-               "_instantiator": "lightning.pytorch.cli.instantiate_module", **dict(module.hparams)}
+    hparams = {
+        "_class_path": "motioncraft.training.TextToMotion",
+        "_instantiator": "lightning.pytorch.cli.instantiate_module",
+        **dict(module.hparams),
+    }
     path = tmp_path / "old.ckpt"
-    torch.save({"state_dict": module.state_dict(), "hyper_parameters": hparams,
-                "pytorch-lightning_version": lightning.__version__}, path)
+    torch.save(
+        {
+            "state_dict": module.state_dict(),
+            "hyper_parameters": hparams,
+            "pytorch-lightning_version": lightning.__version__,
+        },
+        path,
+    )
     with pytest.warns(DeprecationWarning, match="TextToMotion was renamed .*TextToMotionTraining"):
         loaded = TextToMotionTraining.load_from_checkpoint(path, weights_only=False)
     assert type(loaded) is TextToMotionTraining

@@ -39,7 +39,9 @@ def test_payload_carries_the_joints_and_the_floor():
 
 def test_html_is_self_contained_and_escapes_its_data():
     text = viewer_html(_joints(), PARENTS, 30.0, title="</script><b>x</b>")
-    assert 'class="mc-viewer"' in text and "<canvas" in text and 'class="mc-play"' in text and 'class="mc-scrub"' in text
+    assert (
+        'class="mc-viewer"' in text and "<canvas" in text and 'class="mc-play"' in text and 'class="mc-scrub"' in text
+    )
     assert text.endswith(f"<script>{viewer_script()}</script>") and "MotionCraftViewer" in viewer_script()
     assert "&lt;/script&gt;&lt;b&gt;" in text  # the title is text, not markup
     assert not re.search(r"https?://", text), "the viewer must not load anything from the network"
@@ -49,7 +51,11 @@ def test_html_is_self_contained_and_escapes_its_data():
 
 @pytest.mark.parametrize(
     ("joints", "sides", "match"),
-    [(np.zeros((4, 2, 3)), None, r"\(F, 3, 3\)"), (np.zeros((0, 3, 3)), None, "F >= 1"), (np.zeros((4, 3, 3)), (0,), "sides")],
+    [
+        (np.zeros((4, 2, 3)), None, r"\(F, 3, 3\)"),
+        (np.zeros((0, 3, 3)), None, "F >= 1"),
+        (np.zeros((4, 3, 3)), (0,), "sides"),
+    ],
 )
 def test_refuses_arrays_that_do_not_fit(joints, sides, match):
     with pytest.raises(ValueError, match=match):

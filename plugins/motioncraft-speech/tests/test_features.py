@@ -65,7 +65,9 @@ def test_chunked_extraction_equals_whole_signal(monkeypatch: pytest.MonkeyPatch)
     # differences of float32 dB values no larger than the -100 dB floors, so rounding scales with 100 dB in
     # each channel's unit: 8 float32 ULPs of that (<= 1e-5), far below a wrong chunk boundary (>= 0.1).
     floor_db = -20 * np.log10(speech._ABS_FLOOR)
-    assert_close_ulps(chunked, whole, ulps=8, scale=[floor_db / speech._ENERGY_UNIT_DB, floor_db / speech._ONSET_UNIT_DB])
+    assert_close_ulps(
+        chunked, whole, ulps=8, scale=[floor_db / speech._ENERGY_UNIT_DB, floor_db / speech._ONSET_UNIT_DB]
+    )
 
 
 def test_memory_does_not_grow_with_length(tmp_path: Path) -> None:

@@ -51,50 +51,100 @@ def build_page(studio: Studio, *, max_queue: int = 16, default_steps: int = 50, 
     gr = _gradio()
     modalities = studio.modalities
     with gr.Blocks(title=title, analytics_enabled=False) as page:
-        gr.Markdown(f"## {title}\nWhole-body SMPL-X motion from text" + "".join(f", {m}" for m in modalities)
-                    + ". Drag the 3D view to turn it around.")
+        gr.Markdown(
+            f"## {title}\nWhole-body SMPL-X motion from text"
+            + "".join(f", {m}" for m in modalities)
+            + ". Drag the 3D view to turn it around."
+        )
         with gr.Row():
             with gr.Column(scale=1):
                 text = gr.Textbox(label="Prompt", placeholder="a person walks forward and waves", elem_id="mc-prompt")
                 with gr.Accordion("Prompt timeline", open=False):
-                    timeline = gr.Textbox(label="One 'SECONDS caption' a line (replaces the prompt)", lines=4,
-                                          placeholder="0 a person walks forward\n4 then sits down",
-                                          elem_id="mc-timeline")
+                    timeline = gr.Textbox(
+                        label="One 'SECONDS caption' a line (replaces the prompt)",
+                        lines=4,
+                        placeholder="0 a person walks forward\n4 then sits down",
+                        elem_id="mc-timeline",
+                    )
                 inputs = []
                 for name in modalities:
                     if studio.is_audio(name):
-                        inputs.append(gr.Audio(label=f"{name} (upload or record)", sources=["upload", "microphone"],
-                                               type="filepath", format=None, elem_id=f"mc-input-{name}"))
+                        inputs.append(
+                            gr.Audio(
+                                label=f"{name} (upload or record)",
+                                sources=["upload", "microphone"],
+                                type="filepath",
+                                format=None,
+                                elem_id=f"mc-input-{name}",
+                            )
+                        )
                     else:
                         inputs.append(gr.File(label=f"{name} input", type="filepath", elem_id=f"mc-input-{name}"))
                 with gr.Accordion("Settings", open=True):
-                    seconds = gr.Number(label=f"Seconds (blank: the audio's length, or 6; at most {studio.max_seconds:g})",
-                                        value=4.0, minimum=0, maximum=studio.max_seconds, elem_id="mc-seconds")
+                    seconds = gr.Number(
+                        label=f"Seconds (blank: the audio's length, or 6; at most {studio.max_seconds:g})",
+                        value=4.0,
+                        minimum=0,
+                        maximum=studio.max_seconds,
+                        elem_id="mc-seconds",
+                    )
                     with gr.Row():
                         seed = gr.Number(label="Seed", value=0, precision=0, elem_id="mc-seed")
-                        steps = gr.Slider(1, studio.max_steps, value=min(default_steps, studio.max_steps), step=1,
-                                          label="Sampling steps", elem_id="mc-steps")
+                        steps = gr.Slider(
+                            1,
+                            studio.max_steps,
+                            value=min(default_steps, studio.max_steps),
+                            step=1,
+                            label="Sampling steps",
+                            elem_id="mc-steps",
+                        )
                     # text boxes, not numbers: blank must mean "the model's default" (a number box sends 0)
-                    guidance = [gr.Textbox(label="Text guidance", placeholder="blank: the model's schedule",
-                                           elem_id="mc-guidance-text")]
+                    guidance = [
+                        gr.Textbox(
+                            label="Text guidance", placeholder="blank: the model's schedule", elem_id="mc-guidance-text"
+                        )
+                    ]
                     scales = []
                     for name in modalities:
-                        guidance.append(gr.Textbox(label=f"{name} guidance", placeholder="blank: the plugin's default",
-                                                   elem_id=f"mc-guidance-{name}"))
-                        scales.append(gr.Slider(0.0, 2.0, value=1.0, step=0.05, label=f"{name} branch scale",
-                                                elem_id=f"mc-scale-{name}"))
-                    style = gr.Radio(["skeleton", "mannequin"], value="skeleton", label="Video style",
-                                     elem_id="mc-style")
+                        guidance.append(
+                            gr.Textbox(
+                                label=f"{name} guidance",
+                                placeholder="blank: the plugin's default",
+                                elem_id=f"mc-guidance-{name}",
+                            )
+                        )
+                        scales.append(
+                            gr.Slider(
+                                0.0, 2.0, value=1.0, step=0.05, label=f"{name} branch scale", elem_id=f"mc-scale-{name}"
+                            )
+                        )
+                    style = gr.Radio(
+                        ["skeleton", "mannequin"], value="skeleton", label="Video style", elem_id="mc-style"
+                    )
                 button = gr.Button("Generate", variant="primary", elem_id="mc-generate")
             with gr.Column(scale=2):
                 status = gr.Markdown("Type a prompt (or add audio) and press Generate.", elem_id="mc-status")
                 view = gr.HTML(label="3D view", elem_id="mc-view")
                 video = gr.Video(label="Video", elem_id="mc-video", interactive=False)
-                files = gr.File(label="Downloads: npz (AMASS), BVH, glTF (mannequin), motion.json",
-                                file_count="multiple", interactive=False, elem_id="mc-downloads")
+                files = gr.File(
+                    label="Downloads: npz (AMASS), BVH, glTF (mannequin), motion.json",
+                    file_count="multiple",
+                    interactive=False,
+                    elem_id="mc-downloads",
+                )
 
-        names = ["text", "timeline", *(f"input:{m}" for m in modalities), "seconds", "seed", "steps",
-                 "guidance:text", *(f"guidance:{m}" for m in modalities), *(f"scale:{m}" for m in modalities), "style"]
+        names = [
+            "text",
+            "timeline",
+            *(f"input:{m}" for m in modalities),
+            "seconds",
+            "seed",
+            "steps",
+            "guidance:text",
+            *(f"guidance:{m}" for m in modalities),
+            *(f"scale:{m}" for m in modalities),
+            "style",
+        ]
 
         def generate(*values: Any, progress: Any = gr.Progress()) -> tuple[Any, Any, Any, str]:  # noqa: B008 (Gradio's idiom)
             fields = dict(zip(names, values, strict=True))
@@ -109,29 +159,53 @@ def build_page(studio: Studio, *, max_queue: int = 16, default_steps: int = 50, 
                 return gr.update(), gr.update(), gr.update(), _error(_short(exc))
             except Exception as exc:  # a bug: the log gets the traceback, the page one line
                 LOG.exception("generation failed")
-                return gr.update(), gr.update(), gr.update(), _error(f"internal error ({type(exc).__name__}); "
-                                                                     "see the server log")
+                return (
+                    gr.update(),
+                    gr.update(),
+                    gr.update(),
+                    _error(f"internal error ({type(exc).__name__}); see the server log"),
+                )
             motion = result.motion
-            note = (f"Generated {motion.seconds:.2f} s ({motion.num_frames} frames at {motion.fps:g} fps), "
-                    f"seed {request.seed}, {request.steps} steps.")
+            note = (
+                f"Generated {motion.seconds:.2f} s ({motion.num_frames} frames at {motion.fps:g} fps), "
+                f"seed {request.seed}, {request.steps} steps."
+            )
             return result.viewer, str(result.video), [str(p) for p in result.downloads.values()], note
 
-        button.click(generate, [text, timeline, *inputs, seconds, seed, steps, *guidance, *scales, style],
-                     [view, video, files, status], api_name="generate", concurrency_limit=1)
+        button.click(
+            generate,
+            [text, timeline, *inputs, seconds, seed, steps, *guidance, *scales, style],
+            [view, video, files, status],
+            api_name="generate",
+            concurrency_limit=1,
+        )
     page.queue(max_size=max_queue, default_concurrency_limit=1)
     return page
 
 
-def launch(page: Any, studio: Studio, *, host: str = "127.0.0.1", port: int | None = None,
-           block: bool = True) -> Any:
+def launch(page: Any, studio: Studio, *, host: str = "127.0.0.1", port: int | None = None, block: bool = True) -> Any:
     """Serve ``page`` on ``host:port`` (no share link, no telemetry); returns Gradio's app when not blocking."""
     gr = _gradio()
-    theme = gr.themes.Default(font=[gr.themes.LocalFont("IBM Plex Sans"), "ui-sans-serif", "sans-serif"],
-                              font_mono=[gr.themes.LocalFont("IBM Plex Mono"), "ui-monospace", "monospace"])
-    app, _, _ = page.launch(server_name=host, server_port=port, share=False, inbrowser=False,
-                            prevent_thread_lock=not block, allowed_paths=[str(studio.root)], quiet=False,
-                            theme=theme, css=_CSS, head=page_head(), footer_links=[], mcp_server=False,
-                            ssr_mode=False, pwa=False)
+    theme = gr.themes.Default(
+        font=[gr.themes.LocalFont("IBM Plex Sans"), "ui-sans-serif", "sans-serif"],
+        font_mono=[gr.themes.LocalFont("IBM Plex Mono"), "ui-monospace", "monospace"],
+    )
+    app, _, _ = page.launch(
+        server_name=host,
+        server_port=port,
+        share=False,
+        inbrowser=False,
+        prevent_thread_lock=not block,
+        allowed_paths=[str(studio.root)],
+        quiet=False,
+        theme=theme,
+        css=_CSS,
+        head=page_head(),
+        footer_links=[],
+        mcp_server=False,
+        ssr_mode=False,
+        pwa=False,
+    )
     return app
 
 

@@ -64,8 +64,15 @@ class Studio:
     MP4's ``(width, height)``.
     """
 
-    def __init__(self, pipeline: Any, *, root: str | Path | None = None, max_seconds: float = 30.0,
-                 video_size: tuple[int, int] = (640, 360), max_steps: int = 200):
+    def __init__(
+        self,
+        pipeline: Any,
+        *,
+        root: str | Path | None = None,
+        max_seconds: float = 30.0,
+        video_size: tuple[int, int] = (640, 360),
+        max_steps: int = 200,
+    ):
         self.pipeline = pipeline
         self._owns_root = root is None
         self.root = Path(tempfile.mkdtemp(prefix="motioncraft-serve-") if root is None else root).resolve()
@@ -145,12 +152,24 @@ class Studio:
             if path.suffix.lower() in AUDIO_SUFFIXES:
                 _check_audio_length(path, self.max_seconds)
         motion = self.pipeline.generate(
-            texts, conditions=inputs, seconds=seconds, at=at, seed=int(request.seed), steps=int(request.steps),
-            guidance=dict(request.guidance) or None, scales=dict(request.scales) or None, progress=progress,
+            texts,
+            conditions=inputs,
+            seconds=seconds,
+            at=at,
+            seed=int(request.seed),
+            steps=int(request.steps),
+            guidance=dict(request.guidance) or None,
+            scales=dict(request.scales) or None,
+            progress=progress,
         )
         audio = next((p for p in inputs.values() if p.suffix.lower() in AUDIO_SUFFIXES), None)
-        video = render_motion(motion, folder / "motion.mp4", audio=audio, size=self.video_size,
-                              style="mannequin" if request.style == "mannequin" else "skeleton")
+        video = render_motion(
+            motion,
+            folder / "motion.mp4",
+            audio=audio,
+            size=self.video_size,
+            style="mannequin" if request.style == "mannequin" else "skeleton",
+        )
         downloads = {
             "npz": export_motion(motion, folder / "motion.npz", "amass"),
             "bvh": export_motion(motion, folder / "motion.bvh", "bvh"),
@@ -210,8 +229,11 @@ def _record(path: Path, motion: Any, request: Request, inputs: Mapping[str, Path
         "scales": dict(request.scales),
         "timeline": provenance.get("timeline", []),
         "inputs": {name: {"file": p.name, "sha256": _sha256(p)} for name, p in inputs.items()},
-        "checkpoints": {"model": provenance.get("model"), "backbone_id": provenance.get("backbone_id"),
-                        "branches": provenance.get("branches", {})},
+        "checkpoints": {
+            "model": provenance.get("model"),
+            "backbone_id": provenance.get("backbone_id"),
+            "branches": provenance.get("branches", {}),
+        },
         "files": {k: p.name for k, p in files.items()},
         "versions": {"python": platform.python_version(), "torch": torch.__version__},
     }

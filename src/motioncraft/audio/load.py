@@ -389,7 +389,11 @@ class _FFmpegReader(_Reader):
             raise
         self._stream_ref = stream
         self.info = AudioInfo(
-            path, rate, channels, self._limit or 0, _format_name(self._container.format.name, path),
+            path,
+            rate,
+            channels,
+            self._limit or 0,
+            _format_name(self._container.format.name, path),
             stream.codec_context.name.upper(),
         )
         super().__init__(path, rate, channels, self._limit or 0, exact_length=False)

@@ -41,7 +41,9 @@ def state_fingerprint(module: nn.Module) -> str:
     return digest.hexdigest()[:16]
 
 
-def save_model(model: TextToMotionModel, out_dir: str | Path, *, extra: dict[str, Any] | None = None, overwrite: bool = False) -> Path:
+def save_model(
+    model: TextToMotionModel, out_dir: str | Path, *, extra: dict[str, Any] | None = None, overwrite: bool = False
+) -> Path:
     """Write ``model`` (a :class:`~motioncraft.models.text_to_motion.TextToMotionModel`) as a bundle folder."""
     out_dir = Path(out_dir)
     for name in (BUNDLE_CONFIG, BUNDLE_WEIGHTS):
@@ -83,7 +85,11 @@ def load_state_strict(model: nn.Module, state: dict[str, torch.Tensor], *, sourc
     own = model.state_dict()
     missing = sorted(set(own) - set(state))
     unexpected = sorted(set(state) - set(own))
-    shapes = [f"{k} {tuple(state[k].shape)} vs {tuple(v.shape)}" for k, v in own.items() if k in state and state[k].shape != v.shape]
+    shapes = [
+        f"{k} {tuple(state[k].shape)} vs {tuple(v.shape)}"
+        for k, v in own.items()
+        if k in state and state[k].shape != v.shape
+    ]
     if missing or unexpected or shapes:
         parts = []
         if shapes:
@@ -92,7 +98,5 @@ def load_state_strict(model: nn.Module, state: dict[str, torch.Tensor], *, sourc
             parts.append(f"{len(missing)} missing (e.g. {missing[0]})")
         if unexpected:
             parts.append(f"{len(unexpected)} unexpected (e.g. {unexpected[0]})")
-        raise InputFileError(
-            "weights do not fit this model's size or layout: " + "; ".join(parts), path=source
-        )
+        raise InputFileError("weights do not fit this model's size or layout: " + "; ".join(parts), path=source)
     model.load_state_dict(state, strict=True)

@@ -74,8 +74,11 @@ def resolve_folder(ref: str | os.PathLike[str], *, what: str = "model") -> Path:
     hub = _hub()
     repo = parse_hub_id(os.fspath(ref))
     try:
-        return Path(hub.snapshot_download(repo.repo_id, revision=repo.revision, allow_patterns=list(HUB_FILES),
-                                          local_files_only=True))
+        return Path(
+            hub.snapshot_download(
+                repo.repo_id, revision=repo.revision, allow_patterns=list(HUB_FILES), local_files_only=True
+            )
+        )
     except hub.errors.LocalEntryNotFoundError:
         pass
     if _offline():
@@ -104,12 +107,17 @@ def find_pushable(folder: str | os.PathLike[str]) -> tuple[Path, str, Path | Non
     folder = Path(folder)
     if not folder.is_dir():
         raise ConfigError("is not a folder; give a run folder (…/runs/NAME) or its model/ or branch/", path=folder)
-    for sub, name, kind in (("", BUNDLE_CONFIG, "model"), ("", BRANCH_CONFIG, "branch"),
-                            ("model", BUNDLE_CONFIG, "model"), ("branch", BRANCH_CONFIG, "branch")):
+    for sub, name, kind in (
+        ("", BUNDLE_CONFIG, "model"),
+        ("", BRANCH_CONFIG, "branch"),
+        ("model", BUNDLE_CONFIG, "model"),
+        ("branch", BRANCH_CONFIG, "branch"),
+    ):
         if (folder / sub / name).is_file():
             return folder / sub, kind, (folder if sub else folder.parent)
-    raise ConfigError("holds no model (config.json) or branch (branch.json), nor a model/ or branch/ folder",
-                      path=folder)
+    raise ConfigError(
+        "holds no model (config.json) or branch (branch.json), nor a model/ or branch/ folder", path=folder
+    )
 
 
 def push_folder(

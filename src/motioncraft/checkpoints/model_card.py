@@ -78,10 +78,15 @@ def model_card(facts: CardFacts, repo_id: str) -> str:
     licences = [lic for d in facts.datasets for lic in d.get("licences", [])]
     known = bool(facts.datasets) and all(d["found"] for d in facts.datasets)
     permissive = known and all(any(p.lower() in lic.lower() for p in _PERMISSIVE) for lic in licences)
-    front = ["---", "library_name: motioncraft", "pipeline_tag: text-to-3d" if facts.kind == "model" else None,
-             "license: apache-2.0" if permissive else "license: other",
-             None if permissive else "license_name: training-data-terms",
-             "tags: [motioncraft, motion-generation, smpl-x, whole-body]", "---"]
+    front = [
+        "---",
+        "library_name: motioncraft",
+        "pipeline_tag: text-to-3d" if facts.kind == "model" else None,
+        "license: apache-2.0" if permissive else "license: other",
+        None if permissive else "license_name: training-data-terms",
+        "tags: [motioncraft, motion-generation, smpl-x, whole-body]",
+        "---",
+    ]
     lines = [line for line in front if line is not None]
     lines += ["", f"# {repo_id.split('/')[-1]}", "", _summary(facts), "", "## Use", "", *_usage(facts, repo_id)]
     lines += ["", "## Architecture", "", *_table(_architecture(facts))]
@@ -94,12 +99,16 @@ def model_card(facts: CardFacts, repo_id: str) -> str:
 
 def _summary(facts: CardFacts) -> str:
     if facts.kind == "model":
-        return ("A MotionCraft (AAAI 2025) text-to-motion backbone (stage 1): whole-body "
-                "SMPL-X motion (body, fingers, face, root) at 30 fps from text, with classifier-free guidance.")
+        return (
+            "A MotionCraft (AAAI 2025) text-to-motion backbone (stage 1): whole-body "
+            "SMPL-X motion (body, fingers, face, root) at 30 fps from text, with classifier-free guidance."
+        )
     modality = facts.config.get("modality", "?")
-    return (f"A MotionCraft **{modality}** control branch (stage 2) for the backbone `{facts.config.get('backbone_id')}`: "
-            f"load it together with that backbone to drive motion from {modality}. It needs the plugin "
-            f"`{facts.config.get('plugin', {}).get('distribution', '?')}` installed.")
+    return (
+        f"A MotionCraft **{modality}** control branch (stage 2) for the backbone `{facts.config.get('backbone_id')}`: "
+        f"load it together with that backbone to drive motion from {modality}. It needs the plugin "
+        f"`{facts.config.get('plugin', {}).get('distribution', '?')}` installed."
+    )
 
 
 def _usage(facts: CardFacts, repo_id: str) -> list[str]:
@@ -109,8 +118,10 @@ def _usage(facts: CardFacts, repo_id: str) -> list[str]:
         serve = f"motioncraft serve --model {repo_id}"
     else:
         modality = facts.config.get("modality", "MODALITY")
-        python = (f'mc = motioncraft.load("BACKBONE/REPO", branches=["{repo_id}"])\n'
-                  f'motion = mc.generate(text="a person is talking", {modality}="clip.wav")')
+        python = (
+            f'mc = motioncraft.load("BACKBONE/REPO", branches=["{repo_id}"])\n'
+            f'motion = mc.generate(text="a person is talking", {modality}="clip.wav")'
+        )
         shell = f"motioncraft generate --model BACKBONE/REPO --branch {repo_id} --{modality} clip.wav --out out"
         serve = f"motioncraft serve --model BACKBONE/REPO --branch {repo_id}"
     return ["```python", "import motioncraft", "", python, "```", "", "```bash", shell, serve, "```"]
@@ -131,7 +142,16 @@ def _architecture(facts: CardFacts) -> dict[str, Any]:
         _flat("text", facts.config.get("model", {}).get("text", {}), rows)
         _flat("diffusion", facts.config.get("diffusion", {}), rows)
     else:
-        for key in ("modality", "num_blocks", "cond_dim", "part_dim", "scale", "feature_dim", "feature_rate", "motion_fps"):
+        for key in (
+            "modality",
+            "num_blocks",
+            "cond_dim",
+            "part_dim",
+            "scale",
+            "feature_dim",
+            "feature_rate",
+            "motion_fps",
+        ):
             rows[key] = facts.config.get(key)
         rows["encoder"] = facts.config.get("encoder", {}).get("class")
         _flat("encoder.args", facts.config.get("encoder", {}).get("args", {}), rows)
@@ -145,8 +165,10 @@ def _data_section(facts: CardFacts) -> list[str]:
     lines = []
     for d in facts.datasets:
         if not d["found"]:
-            lines.append(f"* `{d['name']}` (trained from `{d['path']}`; its manifest was not found when pushing, "
-                         "so its size and licence are unknown here)")
+            lines.append(
+                f"* `{d['name']}` (trained from `{d['path']}`; its manifest was not found when pushing, "
+                "so its size and licence are unknown here)"
+            )
             continue
         size = "" if d["sequences"] is None else f", {d['sequences']} sequences"
         hours = "" if d["hours"] is None else f", {d['hours']:.2f} h"
@@ -162,8 +184,11 @@ def _training_section(facts: CardFacts) -> list[str]:
     rows = {k: v for k, v in {**training, **run}.items() if k != "data" and not isinstance(v, dict | list)}
     lines = _table(rows) if rows else ["The folder does not record training steps."]
     if facts.training_config is not None:
-        lines += ["", "The full training configuration (LightningCLI, recipe with every override) is "
-                      "`training_config.yaml` in this repo."]
+        lines += [
+            "",
+            "The full training configuration (LightningCLI, recipe with every override) is "
+            "`training_config.yaml` in this repo.",
+        ]
     return lines
 
 
@@ -181,12 +206,16 @@ def _provenance(facts: CardFacts) -> dict[str, Any]:
 def _licence_section(facts: CardFacts, permissive: bool, licences: list[str]) -> list[str]:
     code = "MotionCraft's code is Apache-2.0."
     if permissive:
-        return [f"{code} The training data is under {', '.join(dict.fromkeys(licences))}; these weights are "
-                "shared under Apache-2.0."]
+        return [
+            f"{code} The training data is under {', '.join(dict.fromkeys(licences))}; these weights are "
+            "shared under Apache-2.0."
+        ]
     listed = "; ".join(dict.fromkeys(licences)) if licences else "not recorded"
-    return [f"{code} These weights were trained on data whose licence ({listed}) may restrict their use (e.g. "
-            "non-commercial research only for AMASS/HumanML3D, BEAT2 and FineDance): the training data's terms "
-            "apply to the weights. Check them before using this model."]
+    return [
+        f"{code} These weights were trained on data whose licence ({listed}) may restrict their use (e.g. "
+        "non-commercial research only for AMASS/HumanML3D, BEAT2 and FineDance): the training data's terms "
+        "apply to the weights. Check them before using this model."
+    ]
 
 
 def _table(rows: Mapping[str, Any]) -> list[str]:

@@ -38,7 +38,9 @@ def load_lightning_checkpoint(path: str | Path, *, mmap: bool = False) -> dict[s
             path=path,
         ) from None
     except (RuntimeError, EOFError, zipfile.BadZipFile, ValueError, OSError) as exc:
-        raise InputFileError(f"not a readable PyTorch checkpoint ({str(exc).splitlines()[0][:200]})", path=path) from None
+        raise InputFileError(
+            f"not a readable PyTorch checkpoint ({str(exc).splitlines()[0][:200]})", path=path
+        ) from None
     if not isinstance(data, dict) or "state_dict" not in data:
         raise InputFileError("not a Lightning checkpoint (no 'state_dict' entry)", path=path)
     return data

@@ -31,7 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         allow_abbrev=False,
     )
-    parser.add_argument("--list", action="store_true", help="list the shipped rows and exit (also: 'ablate list' or 'ablate ls')")
+    parser.add_argument(
+        "--list", action="store_true", help="list the shipped rows and exit (also: 'ablate list' or 'ablate ls')"
+    )
     parser.add_argument("--data", type=Path, metavar="DIR", help="built dataset to train and score on")
     parser.add_argument("--evaluator", type=Path, metavar="DIR", help="text-motion evaluator trained on --data")
     parser.add_argument("--out", type=Path, metavar="DIR", help="folder for the rows' runs and the ablation table")

@@ -47,10 +47,18 @@ def add_protocol_arguments(
     group.add_argument("--min-frames", type=int, default=40, help="T2M: shortest clip scored (default 40)")
     group.add_argument("--max-frames", type=int, default=196, help="T2M: frames scored per clip (default 196)")
     group.add_argument("--device", default=None, help="cpu, cuda, cuda:1, ... (default: cuda when available)")
-    group.add_argument("--precision", default="fp32", choices=["fp32", "bf16"],
-                       help="generation precision: bf16 = bfloat16 autocast (default fp32)")
-    group.add_argument("--guidance-form", default=DEFAULT_GUIDANCE_FORM, choices=list(GUIDANCE_FORMS),
-                       help=f"--modality: how text and the control are guided together (default {DEFAULT_GUIDANCE_FORM})")
+    group.add_argument(
+        "--precision",
+        default="fp32",
+        choices=["fp32", "bf16"],
+        help="generation precision: bf16 = bfloat16 autocast (default fp32)",
+    )
+    group.add_argument(
+        "--guidance-form",
+        default=DEFAULT_GUIDANCE_FORM,
+        choices=list(GUIDANCE_FORMS),
+        help=f"--modality: how text and the control are guided together (default {DEFAULT_GUIDANCE_FORM})",
+    )
     parser.add_argument("--overwrite", action="store_true", help=overwrite_help)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -63,8 +71,10 @@ def build_parser(registry: Registry | None = None) -> argparse.ArgumentParser:
 
     registry = registry if registry is not None else Registry.discover()
     rows = [("t2m", "", TASKS["t2m"].title, TASKS["t2m"].metrics)]
-    rows += [(spec.task_name, f"--modality {spec.name}", spec.task_title, (*spec.metrics, *spec.metric_refs))
-             for spec in registry.specs().values()]
+    rows += [
+        (spec.task_name, f"--modality {spec.name}", spec.task_title, (*spec.metrics, *spec.metric_refs))
+        for spec in registry.specs().values()
+    ]
     tasks = "\n".join(f"  {name:<4} {flag:<20} {title}: {', '.join(metrics)}" for name, flag, title, metrics in rows)
     tasks += f"\n  every task also: motion sanity ({', '.join(sanity_metrics(None))}; travel_ratio: t2m only)"
     parser = ConfigErrorParser(

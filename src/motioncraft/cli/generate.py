@@ -25,9 +25,13 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.plugins.registry import Registry
 
 #: output formats and the file each writes
-FORMATS = {"npz": "SMPL-X npz (--npz-convention)", "bvh": "BVH with fingers",
-           "glb": "glTF binary (skeleton; + mannequin mesh with --style mannequin)", "mp4": "skeleton video (+audio)",
-           "gif": "animated GIF"}
+FORMATS = {
+    "npz": "SMPL-X npz (--npz-convention)",
+    "bvh": "BVH with fingers",
+    "glb": "glTF binary (skeleton; + mannequin mesh with --style mannequin)",
+    "mp4": "skeleton video (+audio)",
+    "gif": "animated GIF",
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,41 +40,69 @@ def build_parser() -> argparse.ArgumentParser:
     p = CommandParser(
         prog=f"{PROG} generate",
         description="Generate whole-body SMPL-X motion from text, speech and/or music with a trained model.",
-        epilog='example: motioncraft generate --model runs/t2m-tiny-synth/model --branch runs/s2g-synth/branch '
+        epilog="example: motioncraft generate --model runs/t2m-tiny-synth/model --branch runs/s2g-synth/branch "
         '--speech talk.wav --text "a person is giving a speech" --format npz,bvh,mp4 --out outputs/talk',
     )
-    p.add_argument("--model", required=True,
-                   help="model folder written by 'motioncraft fit' (…/model) or a Hugging Face Hub id org/name[@revision]")
-    p.add_argument("--branch", action="append", default=[],
-                   help="control-branch folder (…/branch) or Hub id org/name[@revision]; repeatable")
+    p.add_argument(
+        "--model",
+        required=True,
+        help="model folder written by 'motioncraft fit' (…/model) or a Hugging Face Hub id org/name[@revision]",
+    )
+    p.add_argument(
+        "--branch",
+        action="append",
+        default=[],
+        help="control-branch folder (…/branch) or Hub id org/name[@revision]; repeatable",
+    )
     p.add_argument("--text", action="append", default=None, help="caption; repeat with --at for a prompt timeline")
     p.add_argument("--at", default=None, help="start seconds of each --text, comma-separated (e.g. 0,4)")
     p.add_argument("--timeline", default=None, help="timeline file: lines 'SECONDS caption' or a YAML/JSON list")
     p.add_argument("--prompts", default=None, help="file with one prompt per line: generate them all in one batch")
-    p.add_argument("--speech", default=None, help="speech audio: wav, flac, ogg, mp3, m4a, webm, or a video's sound track")
-    p.add_argument("--music", default=None, help="music audio: wav, flac, ogg, mp3, m4a, webm, or a video's sound track")
-    p.add_argument("--cond", action="append", default=[], metavar="NAME=FILE",
-                   help="input of another installed modality plugin, e.g. --cond grip=force.npy; repeatable")
+    p.add_argument(
+        "--speech", default=None, help="speech audio: wav, flac, ogg, mp3, m4a, webm, or a video's sound track"
+    )
+    p.add_argument(
+        "--music", default=None, help="music audio: wav, flac, ogg, mp3, m4a, webm, or a video's sound track"
+    )
+    p.add_argument(
+        "--cond",
+        action="append",
+        default=[],
+        metavar="NAME=FILE",
+        help="input of another installed modality plugin, e.g. --cond grip=force.npy; repeatable",
+    )
     p.add_argument("--seconds", type=float, default=None, help="motion length (default: the audio's, or 6 s for text)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, default=50, help="sampling steps (default 50)")
     p.add_argument("--sampler", default="ddim", choices=["ddim", "ddpm"])
     p.add_argument("--guidance", default=None, help="per-condition weights, e.g. text=2.5,speech=2")
-    p.add_argument("--guidance-form", default=DEFAULT_GUIDANCE_FORM, choices=list(GUIDANCE_FORMS),
-                   help=f"how text and controls are guided together: nested = text, then text with each control; "
-                   f"independent = each against no condition (default {DEFAULT_GUIDANCE_FORM})")
+    p.add_argument(
+        "--guidance-form",
+        default=DEFAULT_GUIDANCE_FORM,
+        choices=list(GUIDANCE_FORMS),
+        help=f"how text and controls are guided together: nested = text, then text with each control; "
+        f"independent = each against no condition (default {DEFAULT_GUIDANCE_FORM})",
+    )
     p.add_argument("--scale", default=None, help="per-branch residual scales, e.g. speech=1.0,music=0.5")
     p.add_argument("--format", default="npz", help=f"comma-separated: {', '.join(FORMATS)} (default npz)")
     # the default is motioncraft.motion.smplx_io.DEFAULT_CONVENTION (not imported here: it would load torch)
-    p.add_argument("--npz-convention", default="amass", choices=["amass", "beat2", "mc"],
-                   help="npz layout: amass (Z up, no face; default), beat2 (Y up, with face) or mc (lossless)")
+    p.add_argument(
+        "--npz-convention",
+        default="amass",
+        choices=["amass", "beat2", "mc"],
+        help="npz layout: amass (Z up, no face; default), beat2 (Y up, with face) or mc (lossless)",
+    )
     p.add_argument("--style", default="skeleton", choices=["skeleton", "mannequin"], help="video style (and glb mesh)")
     p.add_argument("--out", required=True, help="output folder (refused if it exists, unless --overwrite)")
     p.add_argument("--name", default="motion", help="file name stem (default 'motion')")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
     p.add_argument("--device", default=None, help="cpu, cuda, cuda:1, … (default: cuda if available)")
-    p.add_argument("--precision", default="fp32", choices=["fp32", "bf16"],
-                   help="bf16: bfloat16 autocast (faster on GPUs / CPUs with bf16 units; default fp32)")
+    p.add_argument(
+        "--precision",
+        default="fp32",
+        choices=["fp32", "bf16"],
+        help="bf16: bfloat16 autocast (faster on GPUs / CPUs with bf16 units; default fp32)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -109,7 +141,9 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
     if out.exists() and not args.overwrite:
         raise OutputExistsError("output folder already exists (pass --overwrite to replace it)", path=out)
     if args.prompts and (args.text or args.timeline or args.speech or args.music):
-        raise ConfigError("--prompts generates text-only motions; it cannot be combined with --text, --timeline or audio")
+        raise ConfigError(
+            "--prompts generates text-only motions; it cannot be combined with --text, --timeline or audio"
+        )
     texts, at = _timeline(args)
     extra = _conditions(args.cond)
     for source in (args.speech, args.music, *extra.values()):
@@ -126,16 +160,35 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
     with _progress(not args.no_progress) as progress:
         if args.prompts:
             prompts = _read_prompts(args.prompts)
-            motions = pipe.generate_batch(prompts, seconds=args.seconds or 6.0, seed=args.seed, steps=args.steps,
-                                          sampler=args.sampler, guidance=guidance or None,
-                                          guidance_form=args.guidance_form, precision=args.precision,
-                                          progress=progress)
+            motions = pipe.generate_batch(
+                prompts,
+                seconds=args.seconds or 6.0,
+                seed=args.seed,
+                steps=args.steps,
+                sampler=args.sampler,
+                guidance=guidance or None,
+                guidance_form=args.guidance_form,
+                precision=args.precision,
+                progress=progress,
+            )
             named = [(f"{i:03d}_{_slug(p)}", m) for i, (p, m) in enumerate(zip(prompts, motions, strict=True))]
         else:
-            motion = pipe.generate(texts, speech=args.speech, music=args.music, conditions=extra, seconds=args.seconds, at=at,
-                                   seed=args.seed, steps=args.steps, sampler=args.sampler, guidance=guidance or None,
-                                   guidance_form=args.guidance_form, scales=scales or None, precision=args.precision,
-                                   progress=progress)
+            motion = pipe.generate(
+                texts,
+                speech=args.speech,
+                music=args.music,
+                conditions=extra,
+                seconds=args.seconds,
+                at=at,
+                seed=args.seed,
+                steps=args.steps,
+                sampler=args.sampler,
+                guidance=guidance or None,
+                guidance_form=args.guidance_form,
+                scales=scales or None,
+                precision=args.precision,
+                progress=progress,
+            )
             named = [(args.name, motion)]
 
     audio = args.speech or args.music
@@ -191,7 +244,9 @@ def _read_prompts(path: str) -> list[str]:
     return prompts
 
 
-def _write(motion: Any, folder: Path, stem: str, formats: list[str], args: argparse.Namespace, audio: str | None) -> dict[str, str]:
+def _write(
+    motion: Any, folder: Path, stem: str, formats: list[str], args: argparse.Namespace, audio: str | None
+) -> dict[str, str]:
     from motioncraft.export import export_motion
     from motioncraft.render import render_motion
 
@@ -235,8 +290,11 @@ def _sidecar(
         "files": written,
         "inputs": provenance.get("conditions", {}),
         "timeline": provenance.get("timeline", []),
-        "checkpoints": {"model": provenance.get("model"), "backbone_id": provenance.get("backbone_id"),
-                        "branches": provenance.get("branches", {})},
+        "checkpoints": {
+            "model": provenance.get("model"),
+            "backbone_id": provenance.get("backbone_id"),
+            "branches": provenance.get("branches", {}),
+        },
         "versions": {
             "python": platform.python_version(),
             "torch": torch.__version__,
@@ -276,8 +334,13 @@ class _progress:
             return None
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-        bar = Progress(TextColumn("generating"), BarColumn(), TextColumn("{task.completed}/{task.total} steps"),
-                       TimeRemainingColumn(), transient=True)
+        bar = Progress(
+            TextColumn("generating"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total} steps"),
+            TimeRemainingColumn(),
+            transient=True,
+        )
         self._bar = bar
         bar.__enter__()
         task = bar.add_task("generate", total=None)

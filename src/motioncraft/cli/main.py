@@ -25,11 +25,17 @@ from motioncraft.cli.parsing import CommandParser
 #: subcommand -> (``"module"`` exposing ``main(argv) -> int``, or ``"module:function"``; one-line help)
 COMMANDS: Mapping[str, tuple[str, str]] = MappingProxyType(
     {
-        "quickstart": ("motioncraft.cli.quickstart", "build the synthetic dataset, train, and generate examples (CPU minutes)"),
+        "quickstart": (
+            "motioncraft.cli.quickstart",
+            "build the synthetic dataset, train, and generate examples (CPU minutes)",
+        ),
         "fit": ("motioncraft.cli.train:fit", "train a model from a recipe (LightningCLI fit)"),
         "validate": ("motioncraft.cli.train:validate", "evaluate a recipe's model on the validation split"),
         "test": ("motioncraft.cli.train:test", "evaluate a recipe's model on the test split"),
-        "generate": ("motioncraft.cli.generate", "generate motion from text and/or the control signals of installed modalities"),
+        "generate": (
+            "motioncraft.cli.generate",
+            "generate motion from text and/or the control signals of installed modalities",
+        ),
         "export": ("motioncraft.cli.export", "convert a motion file to mc/AMASS/BEAT2 npz, BVH or glTF (with fingers)"),
         "render": ("motioncraft.cli.render", "render a motion to an MP4 (with sound) or GIF preview"),
         "serve": ("motioncraft.cli.serve", "serve a web page to generate and view motion in 3D in your browser"),

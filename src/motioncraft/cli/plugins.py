@@ -33,10 +33,18 @@ def build_parser() -> argparse.ArgumentParser:
     new = actions.add_parser("new", help="write a new modality plugin package motioncraft-NAME/ to start from")
     new.add_argument("name", metavar="NAME", help="modality name: 2-32 lowercase letters, digits or '_'")
     new.add_argument("--dir", type=Path, default=Path("."), help="folder to create the package in (default: .)")
-    new.add_argument("--feature-dim", type=int, default=DEFAULT_FEATURE_DIM,
-                     help=f"channels per feature frame (default {DEFAULT_FEATURE_DIM})")
-    new.add_argument("--feature-rate", type=float, default=DEFAULT_FEATURE_RATE,
-                     help=f"feature frames per second (default {DEFAULT_FEATURE_RATE:g})")
+    new.add_argument(
+        "--feature-dim",
+        type=int,
+        default=DEFAULT_FEATURE_DIM,
+        help=f"channels per feature frame (default {DEFAULT_FEATURE_DIM})",
+    )
+    new.add_argument(
+        "--feature-rate",
+        type=float,
+        default=DEFAULT_FEATURE_RATE,
+        help=f"feature frames per second (default {DEFAULT_FEATURE_RATE:g})",
+    )
     new.add_argument("--description", default=None, help="one-line description of the modality")
     new.add_argument("--overwrite", action="store_true", help="replace an existing package of the same name")
     new.set_defaults(run=_new)

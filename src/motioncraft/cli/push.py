@@ -19,10 +19,18 @@ NAME = f"{PROG} push"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog=NAME, description=__doc__.split("\n\n")[0].split(": ", 1)[1], allow_abbrev=False,
-                     epilog="example: motioncraft push runs/t2m-tiny-synth --repo my-org/motioncraft-tiny-synth")
-    parser.add_argument("folder", type=Path, metavar="RUN_FOLDER",
-                        help="a run folder (with model/ or branch/), or the model/ or branch/ folder itself")
+    parser = _Parser(
+        prog=NAME,
+        description=__doc__.split("\n\n")[0].split(": ", 1)[1],
+        allow_abbrev=False,
+        epilog="example: motioncraft push runs/t2m-tiny-synth --repo my-org/motioncraft-tiny-synth",
+    )
+    parser.add_argument(
+        "folder",
+        type=Path,
+        metavar="RUN_FOLDER",
+        help="a run folder (with model/ or branch/), or the model/ or branch/ folder itself",
+    )
     parser.add_argument("--repo", required=True, metavar="ORG/NAME", help="Hub model repo (created if missing)")
     parser.add_argument("--revision", default=None, metavar="BRANCH", help="Hub branch to push to (default main)")
     parser.add_argument("--private", action="store_true", help="create the repo as private")
@@ -46,8 +54,9 @@ def main(argv: list[str], api: typing.Any = None) -> int:
         weights = source / ("model.safetensors" if kind == "model" else "branch.safetensors")
         print(model_card(card_facts(source, kind, config, weights, run), parse_hub_id(args.repo).repo_id), end="")
         return 0
-    url, commit = push_folder(args.folder, args.repo, private=args.private, revision=args.revision,
-                              commit_message=args.message, api=api)
+    url, commit = push_folder(
+        args.folder, args.repo, private=args.private, revision=args.revision, commit_message=args.message, api=api
+    )
     print(f"pushed to {url} ({commit})")
     return 0
 

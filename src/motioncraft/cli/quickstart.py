@@ -24,9 +24,13 @@ TEXT_PROMPT = "a person walks forward and waves with the right hand"
 
 def build_parser() -> argparse.ArgumentParser:
     p = CommandParser(prog=f"{PROG} quickstart", description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", default="outputs/quickstart", help="folder for data, runs and results (default %(default)s)")
+    p.add_argument(
+        "--out", default="outputs/quickstart", help="folder for data, runs and results (default %(default)s)"
+    )
     p.add_argument("--t2m-steps", type=int, default=400, help="stage-1 training steps (default %(default)s)")
-    p.add_argument("--branch-steps", type=int, default=100, help="training steps per control branch (default %(default)s)")
+    p.add_argument(
+        "--branch-steps", type=int, default=100, help="training steps per control branch (default %(default)s)"
+    )
     p.add_argument("--steps", type=int, default=50, help="sampling steps when generating (default %(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--text", default=TEXT_PROMPT, help="the prompt of the text example")
@@ -70,9 +74,18 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
     if (model / "config.json").is_file() and not args.retrain:
         console.print(f"reusing {model}")
     else:
-        run("fit", ["--recipe", "t2m/quickstart-synth", *common, f"trainer.default_root_dir={runs / 't2m'}",
-                    f"trainer.max_steps={args.t2m_steps}", f"trainer.val_check_interval={max(1, args.t2m_steps // 2)}"],
-            registry=registry)
+        run(
+            "fit",
+            [
+                "--recipe",
+                "t2m/quickstart-synth",
+                *common,
+                f"trainer.default_root_dir={runs / 't2m'}",
+                f"trainer.max_steps={args.t2m_steps}",
+                f"trainer.val_check_interval={max(1, args.t2m_steps // 2)}",
+            ],
+            registry=registry,
+        )
 
     branches = {}
     for name, recipe in (("speech", "s2g-synth"), ("music", "m2d-synth")):
@@ -82,22 +95,56 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
         if (folder / "branch.json").is_file() and not args.retrain:
             console.print(f"reusing {folder}")
             continue
-        run("fit", ["--recipe", recipe, *common, f"model.backbone={model}", "data.batch_size=16",
-                    f"trainer.default_root_dir={runs / recipe}", f"trainer.max_steps={args.branch_steps}",
-                    f"trainer.val_check_interval={max(1, args.branch_steps // 2)}"], registry=registry)
+        run(
+            "fit",
+            [
+                "--recipe",
+                recipe,
+                *common,
+                f"model.backbone={model}",
+                "data.batch_size=16",
+                f"trainer.default_root_dir={runs / recipe}",
+                f"trainer.max_steps={args.branch_steps}",
+                f"trainer.val_check_interval={max(1, args.branch_steps // 2)}",
+            ],
+            registry=registry,
+        )
 
     stage("4/4 generate")
     results = out / "results"
     speech_clip, music_clip = _test_clips(data)
     from motioncraft.cli.generate import main as generate
 
-    base = ["--model", str(model), "--steps", str(args.steps), "--seed", str(args.seed), "--format", "npz,bvh,mp4",
-            "--overwrite", "--out"]
+    base = [
+        "--model",
+        str(model),
+        "--steps",
+        str(args.steps),
+        "--seed",
+        str(args.seed),
+        "--format",
+        "npz,bvh,mp4",
+        "--overwrite",
+        "--out",
+    ]
     generate([*base, str(results / "text"), "--text", args.text, "--seconds", "6"], registry=registry)
-    generate([*base, str(results / "speech"), "--branch", str(branches["speech"]), "--speech", str(speech_clip),
-              "--text", "a person is giving a speech"], registry=registry)
-    generate([*base, str(results / "music"), "--branch", str(branches["music"]), "--music", str(music_clip)],
-             registry=registry)
+    generate(
+        [
+            *base,
+            str(results / "speech"),
+            "--branch",
+            str(branches["speech"]),
+            "--speech",
+            str(speech_clip),
+            "--text",
+            "a person is giving a speech",
+        ],
+        registry=registry,
+    )
+    generate(
+        [*base, str(results / "music"), "--branch", str(branches["music"]), "--music", str(music_clip)],
+        registry=registry,
+    )
     console.rule(f"done in {time.perf_counter() - started:.0f} s")
     print(f"results: {results.resolve()}")
     return 0

@@ -38,23 +38,41 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog=NAME, description=__doc__.split("\n\n")[0].split(": ", 1)[1], allow_abbrev=False,
-                     epilog="example: motioncraft serve --model outputs/quickstart/runs/t2m/model "
-                     "[--branch DIR ...]   (then open http://127.0.0.1:7860)")
-    parser.add_argument("--model", required=True,
-                        help="model folder (…/model) or Hugging Face Hub id org/name[@revision]")
-    parser.add_argument("--branch", action="append", default=[],
-                        help="control-branch folder (…/branch) or Hub id; repeatable")
-    parser.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
+    parser = _Parser(
+        prog=NAME,
+        description=__doc__.split("\n\n")[0].split(": ", 1)[1],
+        allow_abbrev=False,
+        epilog="example: motioncraft serve --model outputs/quickstart/runs/t2m/model "
+        "[--branch DIR ...]   (then open http://127.0.0.1:7860)",
+    )
+    parser.add_argument(
+        "--model", required=True, help="model folder (…/model) or Hugging Face Hub id org/name[@revision]"
+    )
+    parser.add_argument(
+        "--branch", action="append", default=[], help="control-branch folder (…/branch) or Hub id; repeatable"
+    )
+    parser.add_argument(
+        "--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)"
+    )
     parser.add_argument("--port", type=int, default=7860, help="port (default 7860)")
     parser.add_argument("--device", default=None, help="cpu, cuda, cuda:1, … (default: cuda if available)")
     parser.add_argument("--max-queue", type=int, default=16, help="requests that may wait for the worker (default 16)")
-    parser.add_argument("--max-seconds", type=float, default=30.0, help="longest motion a request may ask for (default 30)")
-    parser.add_argument("--max-steps", type=int, default=200, help="most sampling steps a request may ask for (default 200)")
+    parser.add_argument(
+        "--max-seconds", type=float, default=30.0, help="longest motion a request may ask for (default 30)"
+    )
+    parser.add_argument(
+        "--max-steps", type=int, default=200, help="most sampling steps a request may ask for (default 200)"
+    )
     parser.add_argument("--steps", type=int, default=50, help="the page's default sampling steps (default 50)")
-    parser.add_argument("--video-size", type=_size, default=(640, 360), metavar="WxH", help="MP4 size (default 640x360)")
-    parser.add_argument("--workdir", type=Path, default=None,
-                        help="the app's folder for uploads and results (default: a temporary folder removed at exit)")
+    parser.add_argument(
+        "--video-size", type=_size, default=(640, 360), metavar="WxH", help="MP4 size (default 640x360)"
+    )
+    parser.add_argument(
+        "--workdir",
+        type=Path,
+        default=None,
+        help="the app's folder for uploads and results (default: a temporary folder removed at exit)",
+    )
     return parser
 
 
@@ -76,8 +94,9 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
 
     registry = Registry.discover() if registry is None else registry
     pipeline = motioncraft.load(args.model, branches=args.branch, device=args.device, registry=registry)
-    studio = Studio(pipeline, root=workdir, max_seconds=args.max_seconds, video_size=args.video_size,
-                    max_steps=args.max_steps)
+    studio = Studio(
+        pipeline, root=workdir, max_seconds=args.max_seconds, video_size=args.video_size, max_steps=args.max_steps
+    )
     try:
         page = build_page(studio, max_queue=args.max_queue, default_steps=args.steps)
         print(f"serving {args.model} on http://{args.host}:{args.port} (Ctrl-C to stop)", flush=True)

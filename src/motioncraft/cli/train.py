@@ -43,13 +43,27 @@ def run(subcommand: str, argv: list[str], *, registry: Registry | None = None) -
         add_help=True,
     )
     parser.add_argument("--recipe", required=True, help="recipe name (see 'motioncraft recipes ls') or a .yaml path")
-    parser.add_argument("--ckpt-path", default=None,
-                        help="checkpoint to resume from, or 'last' for the run's latest checkpoint")
-    parser.add_argument("--allow-any-class", action="store_true",
-                        help="let the recipe instantiate classes from packages outside the allow-list")
-    parser.add_argument("--print-config", action="store_true",
-                        help="print the configuration (overrides merged, interpolations resolved) and exit")
+    parser.add_argument(
+        "--ckpt-path", default=None, help="checkpoint to resume from, or 'last' for the run's latest checkpoint"
+    )
+    parser.add_argument(
+        "--allow-any-class",
+        action="store_true",
+        help="let the recipe instantiate classes from packages outside the allow-list",
+    )
+    parser.add_argument(
+        "--print-config",
+        action="store_true",
+        help="print the configuration (overrides merged, interpolations resolved) and exit",
+    )
     args, rest = parser.parse_known_args(argv)
 
-    return execute(subcommand, args.recipe, rest, allow_any_class=args.allow_any_class, ckpt_path=args.ckpt_path,
-                   print_config=args.print_config, registry=registry)
+    return execute(
+        subcommand,
+        args.recipe,
+        rest,
+        allow_any_class=args.allow_any_class,
+        ckpt_path=args.ckpt_path,
+        print_config=args.print_config,
+        registry=registry,
+    )

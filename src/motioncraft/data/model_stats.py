@@ -52,8 +52,11 @@ def representation_stats(
             present = np.asarray(store.present(seq))[changed]
             motion = np.asarray(store.motion(seq), dtype=np.float64)
             starts = range(0, max(1, len(motion) - window + 1), stride)
-            windows = torch.stack([torch.from_numpy(motion[s : s + window]) for s in starts]) if len(motion) >= window \
+            windows = (
+                torch.stack([torch.from_numpy(motion[s : s + window]) for s in starts])
+                if len(motion) >= window
                 else torch.from_numpy(motion)[None]
+            )
             values, _ = representation.encode(windows)
             acc.update(values[..., changed].reshape(-1, len(changed)).numpy(), present)
     measured = acc.result(std_floor=base.std_floor)
@@ -62,5 +65,6 @@ def representation_stats(
     floors = np.where(np.isin(changed, STEP_DIMS), STEP_STD_FLOOR, base.std_floor or STD_FLOOR)
     seen = measured.count > 0
     std[changed] = np.where(seen, np.maximum(np.sqrt(measured.var), floors), 1.0).astype(np.float32)
-    return Stats(mean=mean, std=std, var=var, count=count, num_frames=base.num_frames, split=base.split,
-                 std_floor=base.std_floor)
+    return Stats(
+        mean=mean, std=std, var=var, count=count, num_frames=base.num_frames, split=base.split, std_floor=base.std_floor
+    )

@@ -243,12 +243,15 @@ def modality_windows(
     called ``adapter(store, split, window, stride, train=, normalizer=, normalize=)``) or, without one, by
     :class:`FixedWindows`. :class:`ConfigError` when the adapter returns something else than such windows."""
     if adapter is None:
-        return FixedWindows(store, split, modality, window, stride, train=train, normalizer=normalizer,
-                            normalize=normalize)
+        return FixedWindows(
+            store, split, modality, window, stride, train=train, normalizer=normalizer, normalize=normalize
+        )
     ds = adapter(store, split, window, stride, train=train, normalizer=normalizer, normalize=normalize)
     if not isinstance(ds, FixedWindows) or modality not in ds.modalities:
         name = getattr(adapter, "__qualname__", repr(adapter))
-        raise ConfigError(f"the dataset adapter {name} of modality {modality!r} must return FixedWindows of {modality!r}")
+        raise ConfigError(
+            f"the dataset adapter {name} of modality {modality!r} must return FixedWindows of {modality!r}"
+        )
     return ds
 
 

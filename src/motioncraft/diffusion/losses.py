@@ -15,7 +15,9 @@ from motioncraft.errors import ConfigError
 from motioncraft.motion.layout import FRAME_DIM, SLICES, part
 
 
-def velocity_loss(pred: Tensor, target: Tensor, dim_mask: Tensor | None = None, frame_mask: Tensor | None = None) -> Tensor:
+def velocity_loss(
+    pred: Tensor, target: Tensor, dim_mask: Tensor | None = None, frame_mask: Tensor | None = None
+) -> Tensor:
     """MSE between the frame-to-frame differences of ``pred`` and ``target`` ``(B, F, D)`` (MDM's ``L_vel``).
 
     A per-frame error that is independent from frame to frame costs ``x0_loss`` little but shows as jitter;
@@ -28,7 +30,9 @@ def velocity_loss(pred: Tensor, target: Tensor, dim_mask: Tensor | None = None, 
         return pred.new_zeros(())
     valid = torch.ones(batch, frames - 1, dims, dtype=torch.bool, device=pred.device)
     if dim_mask is not None:
-        valid = valid & dim_mask.to(device=pred.device, dtype=torch.bool).reshape(-1 if dim_mask.dim() == 2 else 1, 1, dims)
+        valid = valid & dim_mask.to(device=pred.device, dtype=torch.bool).reshape(
+            -1 if dim_mask.dim() == 2 else 1, 1, dims
+        )
     if frame_mask is not None:
         fm = frame_mask.to(device=pred.device, dtype=torch.bool)
         valid = valid & (fm[:, 1:] & fm[:, :-1])[..., None]

@@ -268,7 +268,13 @@ def run_ablation(
     for row in rows:
         run_dir = out_dir / row.name
         model_dir, trained = train_row(
-            row, data=data, run_dir=run_dir, max_steps=max_steps, overrides=overrides, overwrite=overwrite, log=log,
+            row,
+            data=data,
+            run_dir=run_dir,
+            max_steps=max_steps,
+            overrides=overrides,
+            overwrite=overwrite,
+            log=log,
             registry=registry,
         )
         pipeline = MotionCraft.load(model_dir, device=device, registry=registry)

@@ -151,9 +151,7 @@ FEATURE_SETS: Mapping[str, FeatureSet] = MappingProxyType(
     {
         # 1 mm, 1 mm/s, 1 mrad/s for the body; a quarter of that for the fingers (joints 2-4 cm apart)
         "body": FeatureSet("body", 2 * (64 + 25), body_features, "FID_B: body joints and root trajectory", 1e-3),
-        "hands": FeatureSet(
-            "hands", 2 * (90 + 30), hand_features, "FID_H: finger joints in the wrist frames", 2.5e-4
-        ),
+        "hands": FeatureSet("hands", 2 * (90 + 30), hand_features, "FID_H: finger joints in the wrist frames", 2.5e-4),
     }
 )
 

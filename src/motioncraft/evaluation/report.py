@@ -303,8 +303,12 @@ def _space_cells(space: Mapping[str, Any] | None) -> list[str]:
     if not space:
         return ["", "", "", ""]
     weights = ", ".join(f"{k} {v:g}" for k, v in (space.get("loss_weights") or {}).items()) or "—"
-    return [_CHECK[bool(space["canonical_windows"])], str(space["root_encoding"]),
-            f"{float(space['velocity_loss_weight']):g}", weights]
+    return [
+        _CHECK[bool(space["canonical_windows"])],
+        str(space["root_encoding"]),
+        f"{float(space['velocity_loss_weight']):g}",
+        weights,
+    ]
 
 
 def render_ablation_markdown(ablation: Mapping[str, Any]) -> str:
@@ -340,8 +344,10 @@ def render_ablation_markdown(ablation: Mapping[str, Any]) -> str:
         table = _table(["Model (layers, D_b, params)", "Row", *headers], body, [":--", ":--", *align])
         parts += ["", "## (b) Scaling", "", table]
     if any(r.get("model_space", default_space) != default_space for r in space_rows):
-        body = [[*_space_cells(r.get("model_space", default_space)), r["name"], *cells]
-                for r, cells in zip(space_rows, _cells(space_rows, metrics), strict=True)]
+        body = [
+            [*_space_cells(r.get("model_space", default_space)), r["name"], *cells]
+            for r, cells in zip(space_rows, _cells(space_rows, metrics), strict=True)
+        ]
         heads = ["Canonical windows", "Root", "L_vel weight", "Loss weights", "Row"]
         table = _table([*heads, *headers], body, [":-:", ":-:", "--:", ":--", ":--", *align])
         parts += ["", "## (c) Model space and loss", "", table]

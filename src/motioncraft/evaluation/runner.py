@@ -218,8 +218,13 @@ class PipelineGenerator:
 
         lengths = [int(n) for n in batch["num_frames"]]
         captions = [c if c and c.strip() else None for c in batch["caption"]]
-        options: dict[str, Any] = {"steps": self.steps, "sampler": self.sampler, "guidance": self.guidance,
-                                   "precision": self.precision, "guidance_form": self.guidance_form}
+        options: dict[str, Any] = {
+            "steps": self.steps,
+            "sampler": self.sampler,
+            "guidance": self.guidance,
+            "precision": self.precision,
+            "guidance_form": self.guidance_form,
+        }
         if self.text_only or not batch["cond"]:
             motions = self.pipeline.generate_batch(captions, seconds=[n / FPS for n in lengths], seed=seed, **options)
             return [m.data for m in motions]
@@ -243,9 +248,7 @@ def batch_seed(seed: int, index: int) -> int:
 
 
 # ------------------------------------------------------------------------------------------------ test items
-def _test_windows(
-    store: MotionStore, settings: EvalSettings, spec: TaskSpec
-) -> tuple[Any, list[int], dict[str, int]]:
+def _test_windows(store: MotionStore, settings: EvalSettings, spec: TaskSpec) -> tuple[Any, list[int], dict[str, int]]:
     """``(windows dataset of RAW values, item indices to score, skipped counts)``."""
     from motioncraft.data.windows import TextMotionWindows, modality_windows
 

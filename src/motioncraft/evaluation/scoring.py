@@ -84,8 +84,9 @@ def condition_beats(task: TaskSpec, batch: Mapping[str, Any], num_frames: int) -
     if task.beats is None or m is None:
         raise ValueError(f"task {task.name} has no beat reader")
     cond, mask, rate = batch["cond"][m], batch["cond_mask"][m], float(batch["rate"][m])
-    times = [np.asarray(task.beats(cond[i, mask[i]].numpy(), rate), dtype=np.float64).tolist()
-             for i in range(cond.shape[0])]
+    times = [
+        np.asarray(task.beats(cond[i, mask[i]].numpy(), rate), dtype=np.float64).tolist() for i in range(cond.shape[0])
+    ]
     return beats_from_times(times, num_frames)
 
 

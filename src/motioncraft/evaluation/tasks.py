@@ -21,8 +21,16 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.plugins.registry import Registry
     from motioncraft.plugins.spec import ModalitySpec
 
-__all__ = ["METRICS", "TASKS", "TEXT_TO_MOTION", "MetricInfo", "TaskSpec", "installed_tasks", "modality_task",
-           "resolve_task"]
+__all__ = [
+    "METRICS",
+    "TASKS",
+    "TEXT_TO_MOTION",
+    "MetricInfo",
+    "TaskSpec",
+    "installed_tasks",
+    "modality_task",
+    "resolve_task",
+]
 
 
 @dataclass(frozen=True)
@@ -119,8 +127,11 @@ def modality_task(spec: ModalitySpec) -> TaskSpec:
         if key in METRICS or key in plugin_metrics or key in spec.metrics:
             raise ConfigError(f"metric {ref} of modality {spec.name!r} reuses the results key {key!r}")
         plugin_metrics[key] = cls
-    banks = tuple(b for b, needs in (("body", ("fid_b", "diversity")), ("hands", ("fid_h",)))
-                  if any(m in spec.metrics for m in needs))
+    banks = tuple(
+        b
+        for b, needs in (("body", ("fid_b", "diversity")), ("hands", ("fid_h",)))
+        if any(m in spec.metrics for m in needs)
+    )
     return TaskSpec(
         name=spec.task_name,
         title=spec.task_title,

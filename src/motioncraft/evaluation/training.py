@@ -287,7 +287,9 @@ class ExportEvaluator(L.Callback):
         model = getattr(pl_module, "model", None)
         if not isinstance(model, TextMotionEvaluator):
             return
-        extra: dict[str, Any] = {"training": {"global_step": int(trainer.global_step), "epoch": int(trainer.current_epoch)}}
+        extra: dict[str, Any] = {
+            "training": {"global_step": int(trainer.global_step), "epoch": int(trainer.current_epoch)}
+        }
         datamodule = getattr(trainer, "datamodule", None)
         if datamodule is not None and getattr(datamodule, "data_dirs", None):
             extra["training"]["data"] = [str(d) for d in datamodule.data_dirs]

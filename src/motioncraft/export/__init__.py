@@ -63,16 +63,22 @@ EXPORT_FORMATS: Mapping[str, ExportFormat] = MappingProxyType(
     {
         "mc": ExportFormat(".npz", partial(_save_npz, "mc"), "MotionCraft npz, lossless (all 322 values, mask, fps)"),
         "amass": ExportFormat(".npz", partial(_save_npz, "amass"), "AMASS SMPL-X npz, Z up (poses 165, trans, betas)"),
-        "beat2": ExportFormat(".npz", partial(_save_npz, "beat2"), "BEAT2 npz, Y up (poses 165, trans, expressions 100)"),
+        "beat2": ExportFormat(
+            ".npz", partial(_save_npz, "beat2"), "BEAT2 npz, Y up (poses 165, trans, expressions 100)"
+        ),
         "bvh": ExportFormat(
             ".bvh", write_bvh, "BVH, 55 SMPL-X joints incl. fingers, metres, Y up", ("unit", "rotation_order", "ground")
         ),
         "glb": ExportFormat(
-            ".glb", partial(export_gltf, fmt="glb"), "glTF binary, animated 55-joint skeleton (+ mannequin mesh)",
+            ".glb",
+            partial(export_gltf, fmt="glb"),
+            "glTF binary, animated 55-joint skeleton (+ mannequin mesh)",
             ("mannequin",),
         ),
         "gltf": ExportFormat(
-            ".gltf", partial(export_gltf, fmt="gltf"), "glTF JSON with embedded buffers, same content as glb",
+            ".gltf",
+            partial(export_gltf, fmt="gltf"),
+            "glTF JSON with embedded buffers, same content as glb",
             ("mannequin",),
         ),
     }

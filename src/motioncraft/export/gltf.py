@@ -203,7 +203,9 @@ def _build(motion: Motion, *, mannequin: bool, pygltflib: Any) -> Any:
     samplers, channels = [], []
     for j in range(len(JOINT_NAMES)):
         samplers.append(gl.AnimationSampler(input=time_acc, output=blob.add(quats[:, j].astype(np.float32), "VEC4")))
-        channels.append(gl.AnimationChannel(sampler=j, target=gl.AnimationChannelTarget(node=first + j, path="rotation")))
+        channels.append(
+            gl.AnimationChannel(sampler=j, target=gl.AnimationChannelTarget(node=first + j, path="rotation"))
+        )
     samplers.append(gl.AnimationSampler(input=time_acc, output=blob.add(root_path.astype(np.float32), "VEC3")))
     channels.append(
         gl.AnimationChannel(sampler=len(samplers) - 1, target=gl.AnimationChannelTarget(node=first, path="translation"))
@@ -335,9 +337,7 @@ def _read_document(document: Any, gl: Any) -> GltfMotion:
         translations[:, i] = trans.get(i, np.asarray(n.translation or [0, 0, 0], dtype=np.float64))
     extras = animation.extras if isinstance(animation.extras, dict) else {}
     fps = extras.get("fps")
-    num_vertices = sum(
-        document.accessors[p.attributes.POSITION].count for m in document.meshes for p in m.primitives
-    )
+    num_vertices = sum(document.accessors[p.attributes.POSITION].count for m in document.meshes for p in m.primitives)
     return GltfMotion(
         names=tuple(document.nodes[n].name for n in joint_nodes),
         parents=tuple(parents),

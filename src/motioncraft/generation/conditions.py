@@ -37,7 +37,6 @@ class Condition:
         mask[: have.shape[0]] = True
         return out, mask
 
-
     @classmethod
     def from_features(cls, modality: str, features: np.ndarray | torch.Tensor, rate: float) -> Condition:
         """Precomputed features ``(T, D)`` at ``rate`` Hz (e.g. from a built dataset)."""
@@ -65,7 +64,9 @@ def load_condition(modality: str, value: AudioInput | Condition, *, registry: An
         samples, sample_rate = value
         samples = np.asarray(samples)
         features = spec.extract(samples, sample_rate=int(sample_rate))
-        seconds = samples.shape[0] / float(sample_rate) if samples.ndim == 1 else max(samples.shape) / float(sample_rate)
+        seconds = (
+            samples.shape[0] / float(sample_rate) if samples.ndim == 1 else max(samples.shape) / float(sample_rate)
+        )
         digest = hashlib.sha256(np.ascontiguousarray(samples).tobytes()).hexdigest()
         source = {"kind": "array", "sample_rate": int(sample_rate), "sha256": digest}
     else:
@@ -77,5 +78,7 @@ def load_condition(modality: str, value: AudioInput | Condition, *, registry: An
         source = {"kind": "file", "path": str(path), "sha256": audio_sha256(path)}
     features = np.asarray(features, dtype=np.float32)
     if features.ndim != 2 or features.shape[1] != spec.feature_dim:
-        raise ConfigError(f"the {modality} plugin returned features of shape {features.shape}, expected (T, {spec.feature_dim})")
+        raise ConfigError(
+            f"the {modality} plugin returned features of shape {features.shape}, expected (T, {spec.feature_dim})"
+        )
     return Condition(modality, torch.from_numpy(features), float(spec.feature_rate), float(seconds), source)

@@ -55,9 +55,17 @@ Progress = Callable[[int, int], None]
 class MotionCraft:
     """A stage-1 model plus control branches, ready to generate on its device."""
 
-    def __init__(self, model: Any, branches: Mapping[str, Any] | None = None, *, diffusion: GaussianDiffusion | None = None,
-                 sources: dict[str, Any] | None = None, windows: Mapping[str, int] | None = None,
-                 guidance: Mapping[str, float] | None = None, registry: Any = None):
+    def __init__(
+        self,
+        model: Any,
+        branches: Mapping[str, Any] | None = None,
+        *,
+        diffusion: GaussianDiffusion | None = None,
+        sources: dict[str, Any] | None = None,
+        windows: Mapping[str, int] | None = None,
+        guidance: Mapping[str, float] | None = None,
+        registry: Any = None,
+    ):
         from motioncraft.models.controlled import ControlledModel
 
         self.model = model.eval()
@@ -73,8 +81,14 @@ class MotionCraft:
 
     # -- construction ------------------------------------------------------------------
     @classmethod
-    def load(cls, model: str | Path, branches: Sequence[str | Path] = (), *, device: str | torch.device | None = None,
-             registry: Any = None) -> MotionCraft:
+    def load(
+        cls,
+        model: str | Path,
+        branches: Sequence[str | Path] = (),
+        *,
+        device: str | torch.device | None = None,
+        registry: Any = None,
+    ) -> MotionCraft:
         """A bundle folder from ``motioncraft fit`` (``.../model``) and branch folders (``.../branch``).
 
         Each may also be a Hugging Face Hub id ``org/name[@revision]`` (see :mod:`motioncraft.checkpoints.hub`).
@@ -109,8 +123,9 @@ class MotionCraft:
             branch_sources[name] = {"path": str(branch_folder), "plugin": branch_config.get("plugin")}
         diffusion = GaussianDiffusion(**config.get("diffusion", {}))
         sources = {"model": str(folder), "backbone_id": config.get("backbone_id"), "branches": branch_sources}
-        pipeline = cls(base, loaded, diffusion=diffusion, sources=sources, windows=windows, guidance=guidance,
-                       registry=registry)
+        pipeline = cls(
+            base, loaded, diffusion=diffusion, sources=sources, windows=windows, guidance=guidance, registry=registry
+        )
         return pipeline.to(device)
 
     def to(self, device: str | torch.device) -> MotionCraft:
@@ -173,11 +188,24 @@ class MotionCraft:
         segments = build_timeline(texts, None if at is None else [float(a) for a in at], seconds)
         num_frames = max(1, round(seconds * FPS))
         form = self._guidance_form(guidance_form)
-        x = self._sample_long([segments], [num_frames], conditions, seed=seed, steps=steps, sampler=sampler,
-                              guidance=guidance, guidance_form=form, scales=scales, window=window, overlap=overlap,
-                              precision=precision, progress=progress)[0]
-        return self._to_motion(x, segments, conditions, seed=seed, steps=steps, sampler=sampler, precision=precision,
-                               guidance_form=form)
+        x = self._sample_long(
+            [segments],
+            [num_frames],
+            conditions,
+            seed=seed,
+            steps=steps,
+            sampler=sampler,
+            guidance=guidance,
+            guidance_form=form,
+            scales=scales,
+            window=window,
+            overlap=overlap,
+            precision=precision,
+            progress=progress,
+        )[0]
+        return self._to_motion(
+            x, segments, conditions, seed=seed, steps=steps, sampler=sampler, precision=precision, guidance_form=form
+        )
 
     def generate_batch(
         self,
@@ -203,12 +231,27 @@ class MotionCraft:
         timelines = [build_timeline([p], None, s) for p, s in zip(prompts, lengths, strict=True)]
         frames = [max(1, round(s * FPS)) for s in lengths]
         form = self._guidance_form(guidance_form)
-        xs = self._sample_long(timelines, frames, {}, seed=seed, steps=steps, sampler=sampler, guidance=guidance,
-                               guidance_form=form, scales=None, window=window, overlap=overlap, precision=precision,
-                               progress=progress)
-        return [self._to_motion(x, tl, {}, seed=seed, steps=steps, sampler=sampler, precision=precision, index=i,
-                                guidance_form=form)
-                for i, (x, tl) in enumerate(zip(xs, timelines, strict=True))]
+        xs = self._sample_long(
+            timelines,
+            frames,
+            {},
+            seed=seed,
+            steps=steps,
+            sampler=sampler,
+            guidance=guidance,
+            guidance_form=form,
+            scales=None,
+            window=window,
+            overlap=overlap,
+            precision=precision,
+            progress=progress,
+        )
+        return [
+            self._to_motion(
+                x, tl, {}, seed=seed, steps=steps, sampler=sampler, precision=precision, index=i, guidance_form=form
+            )
+            for i, (x, tl) in enumerate(zip(xs, timelines, strict=True))
+        ]
 
     # -- internals -------------------------------------------------------------------------
     def _load_conditions(self, given: dict[str, AudioInput | Condition | None]) -> dict[str, Condition]:
@@ -234,7 +277,11 @@ class MotionCraft:
             raise ConfigError(f"seconds must be a positive number, got {seconds!r}")
         for c in conditions.values():
             if abs(c.seconds - seconds) > 1.0 / FPS:
-                what = "padded (the branch's condition is masked out past the audio's end)" if c.seconds < seconds else "cropped"
+                what = (
+                    "padded (the branch's condition is masked out past the audio's end)"
+                    if c.seconds < seconds
+                    else "cropped"
+                )
                 warnings.warn(
                     f"{c.modality} audio lasts {c.seconds:.2f} s but {seconds:.2f} s of motion were asked for: "
                     f"the condition is {what}",
@@ -284,8 +331,10 @@ class MotionCraft:
         return lambda: torch.autocast(self.device.type, dtype=dtype)
 
     def _sampler(self, sampler: str, steps: int):
-        samplers = {"ddim": lambda: DDIMSampler(self.diffusion, num_steps=steps),
-                    "ddpm": lambda: DDPMSampler(self.diffusion, num_steps=steps)}
+        samplers = {
+            "ddim": lambda: DDIMSampler(self.diffusion, num_steps=steps),
+            "ddpm": lambda: DDPMSampler(self.diffusion, num_steps=steps),
+        }
         if sampler not in samplers:
             raise ConfigError(f"unknown sampler {sampler!r}; expected one of {', '.join(samplers)}")
         if not 1 <= steps <= self.diffusion.num_steps:
@@ -293,9 +342,23 @@ class MotionCraft:
         return samplers[sampler]()
 
     @torch.no_grad()
-    def _sample_long(self, timelines: list[list[Segment]], frames: list[int], conditions: dict[str, Condition], *,
-                     seed: int, steps: int, sampler: str, guidance, guidance_form, scales, window, overlap,
-                     precision, progress) -> list[Tensor]:
+    def _sample_long(
+        self,
+        timelines: list[list[Segment]],
+        frames: list[int],
+        conditions: dict[str, Condition],
+        *,
+        seed: int,
+        steps: int,
+        sampler: str,
+        guidance,
+        guidance_form,
+        scales,
+        window,
+        overlap,
+        precision,
+        progress,
+    ) -> list[Tensor]:
         """Raw samples ``(F_i, 322)`` for each timeline, window by window.
 
         Each window is sampled in the model's own frame: its known frames (the overlap with what came before)
@@ -341,8 +404,14 @@ class MotionCraft:
 
             inpaint = (known, known_mask) if any(w.known for w in wins) else None
             with autocast():
-                x = drive.sample(denoiser, (len(wins), length, FRAME_DIM), generator=generator, inpaint=inpaint,
-                                 device=self.device, progress=step_progress).float()
+                x = drive.sample(
+                    denoiser,
+                    (len(wins), length, FRAME_DIM),
+                    generator=generator,
+                    inpaint=inpaint,
+                    device=self.device,
+                    progress=step_progress,
+                ).float()
             x = self.model.decode_motion(x, anchors)
             for row, (i, w) in enumerate(zip(active, wins, strict=True)):
                 outputs[i][w.start + w.known : w.end] = x[row, w.known : w.length]
@@ -358,38 +427,68 @@ class MotionCraft:
             mask[row, : m.shape[0]] = m
         return feats.to(self.device), mask.to(self.device)
 
-    def _denoiser(self, captions: list[str | None], frame_mask: Tensor, conds: dict[str, tuple[Tensor, Tensor]],
-                  guidance, guidance_form: str, scales) -> PinnedDenoiser:
+    def _denoiser(
+        self,
+        captions: list[str | None],
+        frame_mask: Tensor,
+        conds: dict[str, tuple[Tensor, Tensor]],
+        guidance,
+        guidance_form: str,
+        scales,
+    ) -> PinnedDenoiser:
         has_text = any(c is not None for c in captions)
         text = self.model.encode_text(captions) if has_text else None
         conditioned = self.controlled.guided(text, conds, frame_mask, scales)
         names = (["text"] if has_text else []) + list(conds)  # nested guidance builds on the text
         denoiser: Callable[[Tensor, Tensor], Tensor]
         if names:
-            denoiser = ClassifierFreeGuidance(conditioned, guidance_terms(self._guidance(guidance, names), guidance_form))
+            denoiser = ClassifierFreeGuidance(
+                conditioned, guidance_terms(self._guidance(guidance, names), guidance_form)
+            )
         else:
+
             def unguided(x_t: Tensor, t: Tensor) -> Tensor:
                 return conditioned(x_t, t, {})
+
             denoiser = unguided
         # values the training data never had: neutral (0 in the model's space) at every step; the samplers get
         # no model_kwargs here, so a denoiser of (x_t, t) alone serves
         return PinnedDenoiser(cast(Denoiser, denoiser), ~self.model.present)
 
-    def _to_motion(self, x: Tensor, timeline: list[Segment], conditions: dict[str, Condition], *, seed: int,
-                   steps: int, sampler: str, precision: str = "fp32", index: int = 0,
-                   guidance_form: str = DEFAULT_GUIDANCE_FORM) -> Motion:
+    def _to_motion(
+        self,
+        x: Tensor,
+        timeline: list[Segment],
+        conditions: dict[str, Condition],
+        *,
+        seed: int,
+        steps: int,
+        sampler: str,
+        precision: str = "fp32",
+        index: int = 0,
+        guidance_form: str = DEFAULT_GUIDANCE_FORM,
+    ) -> Motion:
         data = x.float().cpu()
         if not torch.isfinite(data).all():
-            raise InputFileError("generation produced non-finite values; the model weights may be corrupt",
-                                 path=self.sources.get("model"))
+            raise InputFileError(
+                "generation produced non-finite values; the model weights may be corrupt",
+                path=self.sources.get("model"),
+            )
         provenance = {
             "timeline": [{"at": s.start, "text": s.text} for s in timeline],
             "conditions": {m: c.source for m, c in conditions.items()},
             **self.sources,
         }
-        meta: dict[str, MetaValue] = {"source": "motioncraft.generate", "seed": int(seed), "steps": int(steps), "sampler": sampler,
-                "precision": precision, "guidance_form": guidance_form, "batch_index": int(index),
-                "generation": json.dumps(provenance, sort_keys=True)}
+        meta: dict[str, MetaValue] = {
+            "source": "motioncraft.generate",
+            "seed": int(seed),
+            "steps": int(steps),
+            "sampler": sampler,
+            "precision": precision,
+            "guidance_form": guidance_form,
+            "batch_index": int(index),
+            "generation": json.dumps(provenance, sort_keys=True),
+        }
         motion = Motion(data=data.contiguous(), fps=FPS, present=self.model.present.cpu().clone(), meta=meta)
         return motion.neutralized()  # never-present values: the neutral raw value, whatever the statistics
 
@@ -398,7 +497,12 @@ def _default_device() -> torch.device:
     return torch.device("cuda") if torch.cuda.is_available() else torch.device("cpu")
 
 
-def load(model: str | Path, branches: Sequence[str | Path] = (), *, device: str | torch.device | None = None,
-         registry: Any = None) -> MotionCraft:
+def load(
+    model: str | Path,
+    branches: Sequence[str | Path] = (),
+    *,
+    device: str | torch.device | None = None,
+    registry: Any = None,
+) -> MotionCraft:
     """Load a trained backbone and any control branches (see :meth:`MotionCraft.load`)."""
     return MotionCraft.load(model, branches, device=device, registry=registry)

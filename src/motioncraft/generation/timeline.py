@@ -34,7 +34,11 @@ def build_timeline(texts: list[str | None], starts: list[float] | None, seconds:
         starts = [seconds * i / len(texts) for i in range(len(texts))]
     if len(starts) != len(texts):
         raise ConfigError(f"--at gives {len(starts)} start time(s) for {len(texts)} prompt(s)")
-    if any(not math.isfinite(s) for s in starts) or starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
+    if (
+        any(not math.isfinite(s) for s in starts)
+        or starts[0] != 0
+        or any(b <= a for a, b in zip(starts, starts[1:], strict=False))
+    ):
         raise ConfigError(f"prompt start times must begin at 0 and increase strictly, got {starts}")
     if starts[-1] >= seconds:
         raise ConfigError(f"the last prompt starts at {starts[-1]} s, at or after the end of the motion ({seconds} s)")

@@ -92,7 +92,9 @@ class TextToMotionModel(nn.Module):
         x = self.normalize(values)
         if present is not None:
             mask = present.to(device=x.device, dtype=torch.bool)
-            x = torch.where(mask.unsqueeze(-2) if mask.dim() == 2 else mask, x, torch.zeros((), dtype=x.dtype, device=x.device))
+            x = torch.where(
+                mask.unsqueeze(-2) if mask.dim() == 2 else mask, x, torch.zeros((), dtype=x.dtype, device=x.device)
+            )
         return x, anchor
 
     def decode_motion(self, x: Tensor, anchor: Anchor) -> Tensor:

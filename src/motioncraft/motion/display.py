@@ -18,7 +18,9 @@ __all__ = ["motion_viewer_html"]
 _SIDES = tuple(1 if n.startswith("left_") else -1 if n.startswith("right_") else 0 for n in JOINT_NAMES)
 
 
-def motion_viewer_html(motion: Motion, *, height: int = 420, include_script: bool = True, title: str | None = None) -> str:
+def motion_viewer_html(
+    motion: Motion, *, height: int = 420, include_script: bool = True, title: str | None = None
+) -> str:
     """:func:`motioncraft.viewer.viewer_html` for ``motion``: its posed joints on the floor under its soles, the
     camera in front of its first frame; motions over :data:`~motioncraft.viewer.MAX_VIEWER_FRAMES` frames are
     decimated in time."""

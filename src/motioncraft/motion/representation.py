@@ -53,7 +53,9 @@ class Anchor:
     yaw: Tensor
 
     @classmethod
-    def identity(cls, batch: int, *, device: torch.device | str | None = None, dtype: torch.dtype = torch.float32) -> Anchor:
+    def identity(
+        cls, batch: int, *, device: torch.device | str | None = None, dtype: torch.dtype = torch.float32
+    ) -> Anchor:
         """Windows at the world origin facing +Z (a generated motion's first window)."""
         return cls(torch.zeros(batch, 3, device=device, dtype=dtype), torch.zeros(batch, device=device, dtype=dtype))
 
@@ -217,5 +219,7 @@ def rotate_about_up(axis_angle: Tensor, yaw: Tensor) -> Tensor:
     norm = vec.norm(dim=-1, keepdim=True)
     half_out = torch.atan2(norm, qw.unsqueeze(-1))
     tiny = norm < 1e-7
-    factor = torch.where(tiny, 2.0 / qw.unsqueeze(-1).clamp_min(1e-7), 2.0 * half_out / torch.where(tiny, torch.ones_like(norm), norm))
+    factor = torch.where(
+        tiny, 2.0 / qw.unsqueeze(-1).clamp_min(1e-7), 2.0 * half_out / torch.where(tiny, torch.ones_like(norm), norm)
+    )
     return vec * factor

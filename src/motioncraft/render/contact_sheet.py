@@ -146,7 +146,16 @@ def _draw_path(ax, motion: Motion) -> None:
     ax.plot(xy[:, 0], xy[:, 1], color=TRAJECTORY, lw=1.0, zorder=2)
     ax.plot(*xy[0], "o", mfc="none", mec=TEXT, ms=6, zorder=3)
     ax.plot(*xy[-1], "o", color=TEXT, ms=3.5, zorder=3)
-    ax.text(0.04, 0.97, "root from above (○ start, ● end)", transform=ax.transAxes, ha="left", va="top", color=TEXT, fontsize=7)
+    ax.text(
+        0.04,
+        0.97,
+        "root from above (○ start, ● end)",
+        transform=ax.transAxes,
+        ha="left",
+        va="top",
+        color=TEXT,
+        fontsize=7,
+    )
     ax.text(0.04, 0.03, f"travel {travel:.2f} m\npath {path:.2f} m", transform=ax.transAxes, ha="left",
             va="bottom", color=TEXT, fontsize=7)  # fmt: skip
     ax.set_xticks([])

@@ -23,8 +23,9 @@ def notebook_html(motion: Motion, *, video: bool = False, audio: Any = None, hei
         with tempfile.TemporaryDirectory(prefix="motioncraft-show-") as tmp:
             clip = render_motion(motion, Path(tmp) / "motion.mp4", audio=audio, size=(640, 360))
             encoded = base64.b64encode(clip.read_bytes()).decode("ascii")
-        parts.append(f'<video controls style="max-width:100%;margin-top:8px" src="data:video/mp4;base64,{encoded}">'
-                     "</video>")
+        parts.append(
+            f'<video controls style="max-width:100%;margin-top:8px" src="data:video/mp4;base64,{encoded}"></video>'
+        )
     return "".join(parts)
 
 

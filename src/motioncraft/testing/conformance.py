@@ -64,8 +64,13 @@ def check_spec(spec: ModalitySpec) -> None:
     _require(spec, issubclass(encoder_class, nn.Module), f"{spec.encoder_ref} is not a torch.nn.Module subclass")
     _require_call(spec, encoder_class, spec.encoder_ref, (), dict.fromkeys(_CONTRACT, 1))
     if spec.dataset_ref is not None:
-        _require_call(spec, spec.load_dataset_adapter(), spec.dataset_ref, (None, "train", 1, 1),
-                      {"train": False, "normalizer": None, "normalize": False})
+        _require_call(
+            spec,
+            spec.load_dataset_adapter(),
+            spec.dataset_ref,
+            (None, "train", 1, 1),
+            {"train": False, "normalizer": None, "normalize": False},
+        )
     bad = [s for s in spec.input_suffixes if not (isinstance(s, str) and s.startswith(".") and s == s.lower())]
     _require(spec, not bad, f"input_suffixes must be lowercase and start with '.', got {bad}")
     folder = spec.recipe_dir()
@@ -297,8 +302,11 @@ def run_conformance(
         checks.append(
             ("check_features", lambda: check_features(spec, sample_input, sample_rate=sample_rate, duration=duration))
         )
-    checks += [("check_encoder", lambda: check_encoder(spec)), ("check_zero_init", lambda: check_zero_init(spec)),
-               ("check_scoring", lambda: check_scoring(spec))]
+    checks += [
+        ("check_encoder", lambda: check_encoder(spec)),
+        ("check_zero_init", lambda: check_zero_init(spec)),
+        ("check_scoring", lambda: check_scoring(spec)),
+    ]
     if training:
         checks.append(("check_training", lambda: check_training(spec, steps)))
     failures = []
@@ -385,10 +393,11 @@ def _check_beats(spec: ModalitySpec, reader: Callable[[Any, float], Any]) -> Non
     span = frames / spec.feature_rate
     _require(
         spec,
-        times[0].ndim == 1 and bool(np.isfinite(times[0]).all()) and bool(np.all(np.diff(times[0]) >= 0))
+        times[0].ndim == 1
+        and bool(np.isfinite(times[0]).all())
+        and bool(np.all(np.diff(times[0]) >= 0))
         and bool(np.all((times[0] >= 0) & (times[0] <= span))),
-        f"{spec.beats_ref} must return sorted, finite beat times in seconds within [0, {span:g}], "
-        f"got {times[0][:8]!r}",
+        f"{spec.beats_ref} must return sorted, finite beat times in seconds within [0, {span:g}], got {times[0][:8]!r}",
     )
     _require(spec, np.array_equal(times[0], times[1]), f"{spec.beats_ref} gives other beats on a second call")
 
@@ -408,8 +417,11 @@ def _check_plugin_metrics(spec: ModalitySpec, metrics: Mapping[str, Any], workdi
         out = metric.compute()
         value = out.get(key) if isinstance(out, Mapping) else out
         ok = value is not None and bool(torch.isfinite(torch.as_tensor(value, dtype=torch.float64)).all())
-        _require(spec, ok and torch.as_tensor(value).numel() == 1,
-                 f"metric {key!r} ({cls.__qualname__}) must compute one finite figure, got {out!r}")
+        _require(
+            spec,
+            ok and torch.as_tensor(value).numel() == 1,
+            f"metric {key!r} ({cls.__qualname__}) must compute one finite figure, got {out!r}",
+        )
 
 
 def _check_recipes(spec: ModalitySpec, folder: Path) -> None:

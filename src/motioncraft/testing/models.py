@@ -1,8 +1,8 @@
 """Tiny models for tests: a stage-1 backbone of seconds' CPU and non-zero weights where training would put them.
 
-    from motioncraft.testing.models import tiny_base_model, randomize
-    base = tiny_base_model()                 # 2 blocks of 12 parts × 16, MiniLM + 1 text layer, eval mode
-    branch = randomize(ControlBranch(...))   # zero-initialised projections get random values, so tests can fail
+from motioncraft.testing.models import tiny_base_model, randomize
+base = tiny_base_model()                 # 2 blocks of 12 parts × 16, MiniLM + 1 text layer, eval mode
+branch = randomize(ControlBranch(...))   # zero-initialised projections get random values, so tests can fail
 """
 
 from __future__ import annotations

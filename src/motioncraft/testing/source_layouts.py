@@ -330,8 +330,10 @@ def finedance_array(known: KnownMotion, num_frames: int, *, fps: float = 30.0, r
     """
     frames = known.at(np.arange(num_frames) / fps)
     aa = np.stack([frames[:, joint_dims(j)] for j in SMPLH_JOINTS], axis=1)  # (N, 52, 3)
-    six = rot6d_rows(aa) if rot6d == "rows" else _rotation(aa).as_matrix()[:, :, :2].transpose(0, 2, 1).reshape(
-        *aa.shape[:-1], 6
+    six = (
+        rot6d_rows(aa)
+        if rot6d == "rows"
+        else _rotation(aa).as_matrix()[:, :, :2].transpose(0, 2, 1).reshape(*aa.shape[:-1], 6)
     )
     return np.concatenate([frames[:, SLICES["trans"]], six.reshape(num_frames, -1)], axis=1).astype(np.float32)
 

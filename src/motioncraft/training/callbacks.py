@@ -29,11 +29,17 @@ class ExportModel(L.Callback):
         model = getattr(pl_module, "model", None)
         if model is None or not hasattr(model, "config"):
             return
-        extra: dict[str, Any] = {"training": {"global_step": int(trainer.global_step), "epoch": int(trainer.current_epoch)}}
+        extra: dict[str, Any] = {
+            "training": {"global_step": int(trainer.global_step), "epoch": int(trainer.current_epoch)}
+        }
         diffusion = getattr(pl_module, "diffusion", None)
         if diffusion is not None:
             h = pl_module.hparams
-            extra["diffusion"] = {"num_steps": int(h["diffusion_steps"]), "beta_start": float(h["beta_start"]), "beta_end": float(h["beta_end"])}
+            extra["diffusion"] = {
+                "num_steps": int(h["diffusion_steps"]),
+                "beta_start": float(h["beta_start"]),
+                "beta_end": float(h["beta_end"]),
+            }
         datamodule = getattr(trainer, "datamodule", None)
         if datamodule is not None and getattr(datamodule, "data_dirs", None):
             extra["training"]["data"] = [str(d) for d in datamodule.data_dirs]

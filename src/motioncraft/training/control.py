@@ -200,9 +200,12 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         unknown = [p for p in parts if p not in PART_NAMES]
         if unknown or not parts:
             what = f"unknown body part(s) {', '.join(map(repr, unknown))}" if unknown else "no body parts"
-            source = "unfreeze_parts" if given is not None else f"the {self.spec.name} plugin's BranchDefaults.local_parts"
-            raise ConfigError(f"unfreeze='local_parts' needs body parts: {source} gives {what}; "
-                              f"choose from {', '.join(PART_NAMES)}")
+            source = (
+                "unfreeze_parts" if given is not None else f"the {self.spec.name} plugin's BranchDefaults.local_parts"
+            )
+            raise ConfigError(
+                f"unfreeze='local_parts' needs body parts: {source} gives {what}; choose from {', '.join(PART_NAMES)}"
+            )
         return parts
 
     def _freeze(self) -> None:

@@ -161,9 +161,7 @@ def execute(
                     raise ConfigError(f"override {token!r} names a class outside the allowed packages")
     if print_config:
         overrides.append("--print_config")
-    if ckpt_path is not None and ckpt_path not in LIGHTNING_CKPT_NAMES and not ckpt_path.startswith(
-        "registry"
-    ):
+    if ckpt_path is not None and ckpt_path not in LIGHTNING_CKPT_NAMES and not ckpt_path.startswith("registry"):
         from motioncraft.checkpoints import load_lightning_checkpoint
 
         # a missing, corrupt or pickle-carrying file is a one-line error here, not a crash inside Lightning
@@ -218,7 +216,9 @@ def _make_cli(
             trainer = self.config["trainer"]
             if trainer.get("enable_progress_bar") is False and trainer.get("callbacks"):
                 # a recipe's progress bar next to enable_progress_bar=false is not a contradiction: drop the bar
-                trainer["callbacks"] = [c for c in trainer["callbacks"] if "ProgressBar" not in str(c.get("class_path"))]
+                trainer["callbacks"] = [
+                    c for c in trainer["callbacks"] if "ProgressBar" not in str(c.get("class_path"))
+                ]
             if registry is None:
                 return
             from motioncraft.data.datamodule import MotionDataModule

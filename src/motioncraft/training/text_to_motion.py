@@ -139,8 +139,10 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
     def model_values(self, batch: dict[str, Any]) -> Tensor:
         """The batch's motion (normalised with the dataset's statistics) as the model's normalised values."""
         motion: Tensor = batch["motion"]
-        if self.model.representation.is_identity and torch.equal(self.data_mean, self.model.mean) and torch.equal(
-            self.data_std, self.model.std
+        if (
+            self.model.representation.is_identity
+            and torch.equal(self.data_mean, self.model.mean)
+            and torch.equal(self.data_std, self.model.std)
         ):
             return motion
         x0, _ = self.model.encode_motion(motion * self.data_std + self.data_mean, batch["present"])
@@ -174,8 +176,17 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         mine = dict(self.hparams)
         diffs = [
             f"{k}={saved[k]!r} (this recipe: {mine.get(k)!r})"
-            for k in ("size", "backbone", "text_backend", "text_width", "text_layers", "text_heads", "text_ff_dim",
-                      "canonical_windows", "root_encoding")
+            for k in (
+                "size",
+                "backbone",
+                "text_backend",
+                "text_width",
+                "text_layers",
+                "text_heads",
+                "text_ff_dim",
+                "canonical_windows",
+                "root_encoding",
+            )
             if k in saved and saved[k] != mine.get(k)
         ]
         if diffs:

@@ -89,8 +89,10 @@ def viewer_html(
     payload = html.escape(json.dumps(data, separators=(",", ":")), quote=True)
     element = f"mc-viewer-{uuid.uuid4().hex[:12]}"
     caption = f'<span class="mc-title">{html.escape(title)}</span>' if title else ""
-    button = ("padding:2px 10px;border:1px solid #bbb;border-radius:4px;background:#fff;cursor:pointer;"
-              "font:14px sans-serif;color:#222")
+    button = (
+        "padding:2px 10px;border:1px solid #bbb;border-radius:4px;background:#fff;cursor:pointer;"
+        "font:14px sans-serif;color:#222"
+    )
     parts = [
         f'<div class="mc-viewer" id="{element}" tabindex="0" data-motion="{payload}" '
         'style="font:13px sans-serif;color:#222;max-width:100%;outline:none">',

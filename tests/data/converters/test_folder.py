@@ -45,7 +45,9 @@ def _assert_same(got: np.ndarray, want: np.ndarray, slots=("root_orient", "pose_
 def own_folder(root: Path) -> Path:
     """3 AMASS npz (120 fps, Z up), 2 BEAT2 npz with wav, 1 SMPL-X BVH (60 fps), captions as .txt and csv."""
     for i in range(3):
-        write_amass_stageii(root / "amass" / f"walk_{i}_stageii.npz", KnownMotion(seed=i, face=False), 120.0, 240 + 40 * i)
+        write_amass_stageii(
+            root / "amass" / f"walk_{i}_stageii.npz", KnownMotion(seed=i, face=False), 120.0, 240 + 40 * i
+        )
         (root / "amass" / f"walk_{i}_stageii.txt").write_text(f"a person walks number {i}\n\nsomeone strolls {i}\n")
     (root / "talks").mkdir()
     for i in range(2):

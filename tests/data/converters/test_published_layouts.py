@@ -119,7 +119,9 @@ def hml_source(tmp_path: Path, shared_data: Path, mutate=None) -> tuple[Path, di
     return src, ranges
 
 
-def hml_expected(seq_id: str, ranges: dict[str, tuple[int, int]], span: tuple[float, float] | None = None) -> np.ndarray:
+def hml_expected(
+    seq_id: str, ranges: dict[str, tuple[int, int]], span: tuple[float, float] | None = None
+) -> np.ndarray:
     """The clip HumanML3D's index row means: seconds [start/20, end/20) of the 20 fps copy after the trim."""
     known, fps, frames = HML_FILES[HML_MOTION_OF[seq_id]]
     start, end = ranges[seq_id]
@@ -198,13 +200,21 @@ def test_beat2_round_trip_against_the_published_layout(tmp_path):
         assert not found, (info.id, found)
         assert not store.present(info)[SLICES["betas"]].any()  # zeroed as the authors did; kept in meta
         np.testing.assert_allclose(info.meta["betas"], want[0, SLICES["betas"]], atol=1e-6)
-        assert info.captions == ("A person is giving a speech, and the content is so today I want to talk about motion.",)
-        assert store.features(info, "speech").shape[0] == pytest.approx(frames / 30 * store.modalities["speech"].rate, abs=1)
+        assert info.captions == (
+            "A person is giving a speech, and the content is so today I want to talk about motion.",
+        )
+        assert store.features(info, "speech").shape[0] == pytest.approx(
+            frames / 30 * store.modalities["speech"].rate, abs=1
+        )
 
 
 @pytest.mark.parametrize(
     "mutate, problem",
-    [({"up": "z"}, "root_orient"), ({"declared_fps": 60}, "frames"), ({"rename": {"expressions": "expression"}}, "error")],
+    [
+        ({"up": "z"}, "root_orient"),
+        ({"declared_fps": 60}, "frames"),
+        ({"rename": {"expressions": "expression"}}, "error"),
+    ],
     ids=["axis", "frame-rate", "key-name"],
 )
 def test_beat2_wrong_axis_rate_or_key_is_detected(tmp_path, mutate, problem):
@@ -225,7 +235,11 @@ def test_beat2_wrong_axis_rate_or_key_is_detected(tmp_path, mutate, problem):
 SMPLH = KnownMotion(seed=6, face=False, jaw=False, betas=False)  # what SMPL-H data can hold
 FD_SONGS = {
     "001": (SMPLH, 150, {"name": "Wildfire", "style1": "Popping", "style2": "Street"}),
-    "063": (KnownMotion(seed=7, face=False, jaw=False, betas=False), 120, {"name": "x", "style1": "Jazz", "style2": "Modern"}),
+    "063": (
+        KnownMotion(seed=7, face=False, jaw=False, betas=False),
+        120,
+        {"name": "x", "style1": "Jazz", "style2": "Modern"},
+    ),
     "116": (SMPLH, 90, {"name": "y", "style1": "Dai", "style2": "Folk"}),  # on FineDance's ignore list
 }
 
@@ -254,7 +268,11 @@ def test_finedance_round_trip_against_the_published_layout(tmp_path):
 
 @pytest.mark.parametrize(
     "change, problem",
-    [({"rot6d": "columns"}, "pose_body"), ({"fps": 60.0}, "error:audio"), ({"label_keys": {"style1": "genre"}}, "error:style1")],
+    [
+        ({"rot6d": "columns"}, "pose_body"),
+        ({"fps": 60.0}, "error:audio"),
+        ({"label_keys": {"style1": "genre"}}, "error:style1"),
+    ],
     ids=["axis-convention", "frame-rate", "key-name"],
 )
 def test_finedance_wrong_6d_rate_or_key_is_detected(tmp_path, change, problem):

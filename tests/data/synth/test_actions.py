@@ -25,7 +25,11 @@ def _positions(frames, skeleton):
 def _first(action_clips, action, **params):
     for clip, frames in action_clips:
         p = clip.steps[0].params
-        if clip.steps[0].action == action and len(clip.steps) == 1 and all(getattr(p, k) == v for k, v in params.items()):
+        if (
+            clip.steps[0].action == action
+            and len(clip.steps) == 1
+            and all(getattr(p, k) == v for k, v in params.items())
+        ):
             return clip, frames
     pytest.skip(f"no single {action} clip with {params} among the fixtures")
 
@@ -139,10 +143,15 @@ def _descriptor(frames, skeleton):
     trans = frames[:, SLICES["trans"]].astype(np.float64)
     travel = trans[-1] - trans[0]
     yaw = roma.rotvec_to_rotmat(torch.from_numpy(frames[[0, -1], 0:3].astype(np.float64)))[:, :, 2].numpy()
-    return np.concatenate([
-        local.mean(0).ravel(), local.std(0).ravel(), np.abs(np.diff(local, axis=0)).mean(0).ravel() * 10,
-        [travel[0], travel[2], trans[:, 1].max() - trans[0, 1], trans[0, 1] - trans[:, 1].min()], yaw.ravel(),
-    ])
+    return np.concatenate(
+        [
+            local.mean(0).ravel(),
+            local.std(0).ravel(),
+            np.abs(np.diff(local, axis=0)).mean(0).ravel() * 10,
+            [travel[0], travel[2], trans[:, 1].max() - trans[0, 1], trans[0, 1] - trans[:, 1].min()],
+            yaw.ravel(),
+        ]
+    )
 
 
 def test_actions_are_distinct_in_joint_space(action_clips, skeleton):

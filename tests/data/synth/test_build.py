@@ -31,8 +31,9 @@ def test_same_seed_same_arrays_other_seed_different(kind, bodies, one_thread):
         assert np.array_equal(x.motion, y.motion) and x.captions == y.captions and x.meta == y.meta
         if x.audio is not None:
             assert np.array_equal(x.audio[0], y.audio[0])
-    assert any(x.motion.shape != z.motion.shape or not np.array_equal(x.motion, z.motion)
-               for x, z in zip(a, c, strict=True))
+    assert any(
+        x.motion.shape != z.motion.shape or not np.array_equal(x.motion, z.motion) for x, z in zip(a, c, strict=True)
+    )
 
 
 def test_a_sequence_does_not_depend_on_its_batch(bodies, one_thread):

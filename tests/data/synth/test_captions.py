@@ -30,7 +30,10 @@ def _variants(name: str) -> list[ActionParams]:
     spec = ACTIONS[name]
     out = []
     for side, speed, direction, amp, reps in itertools.product(
-        spec.sides or (None,), spec.speeds, spec.directions or (None,), spec.amplitudes,
+        spec.sides or (None,),
+        spec.speeds,
+        spec.directions or (None,),
+        spec.amplitudes,
         sorted({spec.reps[0], spec.reps[1]}),
     ):
         out.append(ActionParams(side=side, speed=speed, direction=direction, amplitude=amp, reps=reps))

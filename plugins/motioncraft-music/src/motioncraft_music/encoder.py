@@ -43,8 +43,17 @@ class MusicEncoder(TemporalConvEncoder):
         groups: int = 8,
         dropout: float = 0.1,
     ):
-        super().__init__(feature_dim, out_dim, feature_rate, motion_fps, hidden_dim=hidden_dim, num_layers=num_layers,
-                         kernel_size=kernel_size, groups=groups, dropout=dropout)
+        super().__init__(
+            feature_dim,
+            out_dim,
+            feature_rate,
+            motion_fps,
+            hidden_dim=hidden_dim,
+            num_layers=num_layers,
+            kernel_size=kernel_size,
+            groups=groups,
+            dropout=dropout,
+        )
 
     def build_input(self, feature_dim: int, hidden_dim: int, kernel_size: int) -> None:
         self.inp = nn.Linear(feature_dim, hidden_dim)

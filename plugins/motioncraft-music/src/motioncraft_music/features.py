@@ -92,8 +92,14 @@ def analyze(
     :class:`~motioncraft.errors.InputFileError`.
     """
     envelope, mfcc, chroma = analyze_in_chunks(
-        source, sample_rate, _frame_features, target_sr=SAMPLE_RATE, hop_length=HOP_LENGTH,
-        context_frames=_CONTEXT_FRAMES, chunk_frames=_CHUNK_FRAMES, max_seconds=max_seconds
+        source,
+        sample_rate,
+        _frame_features,
+        target_sr=SAMPLE_RATE,
+        hop_length=HOP_LENGTH,
+        context_frames=_CONTEXT_FRAMES,
+        chunk_frames=_CHUNK_FRAMES,
+        max_seconds=max_seconds,
     )
     envelope = envelope[0]
     envelope[:_START_FRAMES] = 0.0

@@ -64,8 +64,14 @@ def extract_features(
     :class:`~motioncraft.errors.InputFileError`.
     """
     e, o = analyze_in_chunks(
-        source, sample_rate, _frame_features, target_sr=SAMPLE_RATE, hop_length=HOP_LENGTH,
-        context_frames=_CONTEXT_FRAMES, chunk_frames=_CHUNK_FRAMES, max_seconds=max_seconds
+        source,
+        sample_rate,
+        _frame_features,
+        target_sr=SAMPLE_RATE,
+        hop_length=HOP_LENGTH,
+        context_frames=_CONTEXT_FRAMES,
+        chunk_frames=_CHUNK_FRAMES,
+        max_seconds=max_seconds,
     )
     o[:_START_FRAMES] = 0.0
     loud = np.percentile(e, _LOUD_PERCENTILE)

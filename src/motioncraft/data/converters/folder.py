@@ -271,7 +271,9 @@ def _resolve(table: Mapping[str, Any], motions: Mapping[str, Path], src: Path) -
     return out, unknown
 
 
-def plan(src: Path, report: Report, *, seed: int, exclude: Iterable[Path], fail: Callable[[InputFileError], None]) -> list[Entry]:
+def plan(
+    src: Path, report: Report, *, seed: int, exclude: Iterable[Path], fail: Callable[[InputFileError], None]
+) -> list[Entry]:
     """The sequences to build from ``src``, with their captions, audio and split."""
     found = scan(src, report, exclude=exclude, fail=fail)
     if not found.motions:

@@ -111,4 +111,3 @@ def partial_dir_of(out_dir: str | Path) -> Path:
 def is_dataset_dir(path: str | Path) -> bool:
     """True when ``path`` is a folder with a manifest (it may still be corrupt; :meth:`~motioncraft.data.store.reader.MotionStore.open` checks)."""
     return (Path(path) / MANIFEST).is_file()
-

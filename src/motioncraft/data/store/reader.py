@@ -325,4 +325,3 @@ def _read_sequences(
     if len({s.id for s in out}) != len(out):
         raise InputFileError("sequence ids are not unique", path=path)
     return tuple(out)
-

@@ -465,4 +465,3 @@ def _replaceable(path: Path) -> bool:
 
 def _looks_like_url(s: str) -> bool:
     return "://" in s
-

@@ -31,11 +31,23 @@ _LEG = 0.85  # hip-to-floor length of a typical leg, metres
 _PREFIX = {"left": "l", "right": "r"}
 
 #: The seated pose ``sit_down`` ends in and ``stand_up`` starts from.
-SEATED: Mapping[str, float] = MappingProxyType({
-    "l_hip_flex": 88 * D, "r_hip_flex": 88 * D, "l_knee": 92 * D, "r_knee": 92 * D,
-    "l_ankle": -4 * D, "r_ankle": -4 * D, "l_hip_abd": 8 * D, "r_hip_abd": 8 * D,
-    "spine_bend": 8 * D, "l_sh_flex": 30 * D, "r_sh_flex": 30 * D, "l_elbow": 55 * D, "r_elbow": 55 * D,
-})
+SEATED: Mapping[str, float] = MappingProxyType(
+    {
+        "l_hip_flex": 88 * D,
+        "r_hip_flex": 88 * D,
+        "l_knee": 92 * D,
+        "r_knee": 92 * D,
+        "l_ankle": -4 * D,
+        "r_ankle": -4 * D,
+        "l_hip_abd": 8 * D,
+        "r_hip_abd": 8 * D,
+        "spine_bend": 8 * D,
+        "l_sh_flex": 30 * D,
+        "r_sh_flex": 30 * D,
+        "l_elbow": 55 * D,
+        "r_elbow": 55 * D,
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -49,8 +61,13 @@ class ActionParams:
     reps: int = 1
 
     def as_dict(self) -> dict[str, object]:
-        return {"side": self.side, "speed": self.speed, "direction": self.direction,
-                "amplitude": self.amplitude, "reps": self.reps}
+        return {
+            "side": self.side,
+            "speed": self.speed,
+            "direction": self.direction,
+            "amplitude": self.amplitude,
+            "reps": self.reps,
+        }
 
 
 ActionFn = Callable[[ActionParams, "_Style"], tuple[Tracks, int]]
@@ -118,14 +135,26 @@ def _rest_arms(*prefixes: str) -> dict[str, float]:
 
 
 _REST_LEGS = _rest(*(f"{s}_{j}" for s in "lr" for j in ("hip_flex", "hip_abd", "hip_rot", "knee", "ankle")))
-_REST_TRUNK = _rest("spine_bend", "spine_side", "spine_twist", "neck_nod", "neck_shake", "neck_tilt", "root_pitch",
-                    "root_roll")
+_REST_TRUNK = _rest(
+    "spine_bend", "spine_side", "spine_twist", "neck_nod", "neck_shake", "neck_tilt", "root_pitch", "root_roll"
+)
 REST: Mapping[str, float] = MappingProxyType(_rest_arms("l", "r") | _REST_LEGS | _REST_TRUNK)
 
 
 # ------------------------------------------------------------------------------------------------ locomotion
-def _gait(n: int, start: float, cycles: int, period: float, *, hip: float, knee: float, arm: float, stride: float,
-          backward: bool = False, elbow: float = 0.3) -> dict[str, np.ndarray]:
+def _gait(
+    n: int,
+    start: float,
+    cycles: int,
+    period: float,
+    *,
+    hip: float,
+    knee: float,
+    arm: float,
+    stride: float,
+    backward: bool = False,
+    elbow: float = 0.3,
+) -> dict[str, np.ndarray]:
     """Offsets of alternating leg and arm swing for ``cycles`` gait cycles from frame ``start`` (eased in/out).
 
     The body travels ``stride`` metres a cycle at an even pace; foot locking is released meanwhile, since the
@@ -170,8 +199,11 @@ def walk(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     backward = p.direction == "backward"
     amp = (18 if backward else 25) * D * st.size
     stride = _stride(amp, 0.7) * (-1.0 if backward else 1.0)
-    tracks = add({}, n, **_gait(n, lead, cycles, period, hip=amp, knee=60 * D, arm=16 * D * st.size,
-                                stride=stride, backward=backward))
+    tracks = add(
+        {},
+        n,
+        **_gait(n, lead, cycles, period, hip=amp, knee=60 * D, arm=16 * D * st.size, stride=stride, backward=backward),
+    )
     if circle:
         turn = 2 * np.pi * (1 if p.direction == "circle_left" else -1)
         tracks["yaw"] = Keys().to(lead).to(cycles * period, yaw=turn).render(n)["yaw"]
@@ -186,8 +218,13 @@ def run(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     form = _both(elbow=85 * D, sh_flex=0.1, grip=0.6) | {"spine_bend": 8 * D}
     tracks = Keys().pose(lead, form).to(cycles * period).pose(tail, REST).render(n)
     hip = 34 * D * st.size
-    add(tracks, n, **_gait(n, lead, cycles, period, hip=hip, knee=65 * D, arm=32 * D * st.size,
-                           stride=_stride(hip, 0.6), elbow=0.2))
+    add(
+        tracks,
+        n,
+        **_gait(
+            n, lead, cycles, period, hip=hip, knee=65 * D, arm=32 * D * st.size, stride=_stride(hip, 0.6), elbow=0.2
+        ),
+    )
     env = envelope(n, lead, lead + cycles * period, period * 0.5)
     tracks["lift"] = env * 0.035 * (1.0 - np.cos(2 * phase(n, lead, period))) / 2.0
     return tracks, n
@@ -239,11 +276,16 @@ def crouch_walk(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     lead, tail = 16, 16
     n = int(lead + cycles * period + tail)
     crouch = _both(hip_flex=45 * D, knee=68 * D, ankle=-22 * D, sh_flex=30 * D, elbow=60 * D) | {
-        "spine_bend": 28 * D, "neck_nod": -10 * D}
+        "spine_bend": 28 * D,
+        "neck_nod": -10 * D,
+    }
     tracks = Keys().hold(3).pose(lead - 3, crouch).to(cycles * period).pose(tail, REST).render(n)
     hip = 14 * D * st.size
-    add(tracks, n, **_gait(n, lead, cycles, period, hip=hip, knee=40 * D, arm=10 * D, stride=_stride(hip, 0.88),
-                           elbow=0.1))
+    add(
+        tracks,
+        n,
+        **_gait(n, lead, cycles, period, hip=hip, knee=40 * D, arm=10 * D, stride=_stride(hip, 0.88), elbow=0.1),
+    )
     return tracks, n
 
 
@@ -273,8 +315,12 @@ def jump(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     crouch = _both(hip_flex=42 * D, knee=78 * D, ankle=-30 * D, sh_flex=-35 * D, elbow=0.3) | {"spine_bend": 25 * D}
     for _ in range(p.reps):
         k.pose(st.dur(12, p), crouch)
-        k.to(9, **_both(hip_flex=5 * D, knee=0.05, ankle=25 * D, sh_flex=110 * D * min(st.amp(p), 1.2)),
-             spine_bend=0.0, plant=0.0)
+        k.to(
+            9,
+            **_both(hip_flex=5 * D, knee=0.05, ankle=25 * D, sh_flex=110 * D * min(st.amp(p), 1.2)),
+            spine_bend=0.0,
+            plant=0.0,
+        )
         t0 = k.time
         k.to(flight * 0.5, **_both(hip_flex=18 * D, knee=25 * D, ankle=15 * D))
         k.to(flight * 0.5, **_both(hip_flex=12 * D, knee=12 * D, ankle=0.0, sh_flex=60 * D))
@@ -316,8 +362,13 @@ def bow(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     th = 38 * D * st.amp(p)
     k = Keys().hold(8)
     for _ in range(p.reps):
-        k.to(st.dur(20, p), root_pitch=0.55 * th, spine_bend=0.45 * th, neck_nod=12 * D,
-             **_both(hip_flex=0.55 * th, sh_flex=th + 0.05))
+        k.to(
+            st.dur(20, p),
+            root_pitch=0.55 * th,
+            spine_bend=0.45 * th,
+            neck_nod=12 * D,
+            **_both(hip_flex=0.55 * th, sh_flex=th + 0.05),
+        )
         k.hold(st.dur(12, p))
         k.pose(st.dur(20, p), {**_REST_TRUNK, **_both(hip_flex=0.0, sh_flex=0.05)})
         k.hold(6)
@@ -350,11 +401,17 @@ def lunge(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     k = Keys().hold(6).to(10, **_both(sh_abd=35 * D, elbow=95 * D, sh_flex=-10 * D))
     for _ in range(p.reps):
         k.to(st.dur(12, p), **_lr(lead, hip_flex=50 * D, knee=45 * D), **_lr(trail, knee=8 * D))
-        k.to(st.dur(14, p), **_lr(lead, hip_flex=72 * D * a, knee=88 * D * a, ankle=-12 * D),
-             **_lr(trail, hip_flex=-16 * D * a, knee=58 * D * a, ankle=28 * D))
+        k.to(
+            st.dur(14, p),
+            **_lr(lead, hip_flex=72 * D * a, knee=88 * D * a, ankle=-12 * D),
+            **_lr(trail, hip_flex=-16 * D * a, knee=58 * D * a, ankle=28 * D),
+        )
         k.hold(6)
-        k.to(st.dur(12, p), **_lr(lead, hip_flex=45 * D, knee=45 * D, ankle=0.0),
-             **_lr(trail, hip_flex=0.0, knee=8 * D, ankle=0.0))
+        k.to(
+            st.dur(12, p),
+            **_lr(lead, hip_flex=45 * D, knee=45 * D, ankle=0.0),
+            **_lr(trail, hip_flex=0.0, knee=8 * D, ankle=0.0),
+        )
         k.to(st.dur(10, p), **_lr(lead, hip_flex=0.0, knee=0.05), **_lr(trail, knee=0.05))
     k.to(10, **_rest_arms("l", "r")).hold(4)
     return k.render(), k.num_frames
@@ -379,8 +436,9 @@ def march(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     q = st.dur(9, p)
     for _ in range(p.reps):
         for s, o in (("l", "r"), ("r", "l")):
-            k.to(q, **_lr(s, hip_flex=68 * D * st.size, knee=85 * D, sh_flex=-25 * D),
-                 **_lr(o, sh_flex=35 * D * st.size))
+            k.to(
+                q, **_lr(s, hip_flex=68 * D * st.size, knee=85 * D, sh_flex=-25 * D), **_lr(o, sh_flex=35 * D * st.size)
+            )
             k.to(q, **_lr(s, hip_flex=0.0, knee=0.05, sh_flex=0.05), **_lr(o, sh_flex=0.05))
     k.to(10, **_rest_arms("l", "r")).hold(6)
     return k.render(), k.num_frames
@@ -412,8 +470,17 @@ def stretch(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
         sign = 1.0 if p.direction == "left" else -1.0
         k.to(st.dur(14, p), spine_side=sign * 26 * D * st.size, root_roll=sign * 6 * D, neck_tilt=sign * 10 * D)
     k.hold(st.dur(22, p))
-    k.pose(st.dur(14, p), {"spine_bend": 0.03, "neck_nod": 0.05, "spine_side": 0.0, "root_roll": 0.0,
-                           "neck_tilt": 0.0, **_both(ankle=0.0)})
+    k.pose(
+        st.dur(14, p),
+        {
+            "spine_bend": 0.03,
+            "neck_nod": 0.05,
+            "spine_side": 0.0,
+            "root_roll": 0.0,
+            "neck_tilt": 0.0,
+            **_both(ankle=0.0),
+        },
+    )
     k.pose(st.dur(16, p), _rest_arms("l", "r"))
     k.hold(6)
     return k.render(), k.num_frames
@@ -426,8 +493,7 @@ def kick(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     k = Keys().hold(6).to(10, **_both(elbow=80 * D, sh_flex=30 * D, sh_abd=25 * D, grip=0.7), **_lr(o, knee=12 * D))
     for _ in range(p.reps):
         k.to(st.dur(8, p), **_lr(s, hip_flex=45 * D * a, knee=80 * D))
-        k.to(5, **_lr(s, hip_flex=72 * D * a, knee=6 * D, ankle=20 * D), **_lr(o, sh_flex=55 * D),
-             spine_bend=-8 * D)
+        k.to(5, **_lr(s, hip_flex=72 * D * a, knee=6 * D, ankle=20 * D), **_lr(o, sh_flex=55 * D), spine_bend=-8 * D)
         k.to(6, **_lr(s, hip_flex=40 * D * a, knee=75 * D), **_lr(o, sh_flex=30 * D), spine_bend=0.03)
         k.to(st.dur(8, p), **_lr(s, hip_flex=0.0, knee=0.05, ankle=0.0))
         k.hold(5)
@@ -454,8 +520,11 @@ def wave(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
 
 
 def clap(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
-    k = Keys().hold(6).to(12, **_both(sh_flex=55 * D, sh_horiz=22 * D, sh_twist=45 * D, elbow=70 * D,
-                                        grip=0.05, spread=0.2))
+    k = (
+        Keys()
+        .hold(6)
+        .to(12, **_both(sh_flex=55 * D, sh_horiz=22 * D, sh_twist=45 * D, elbow=70 * D, grip=0.05, spread=0.2))
+    )
     half = st.dur(6, p)
     for _ in range(p.reps):
         k.to(half, **_both(sh_horiz=48 * D, elbow=62 * D))
@@ -495,8 +564,11 @@ def point(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
         arm = _lr(s, sh_flex=80 * D, sh_horiz=55 * D, sh_abd=15 * D, elbow=0.1)
         look = -1.0
     side_sign = 1.0 if s == "l" else -1.0
-    head = {"neck_shake": side_sign * look * 35 * D, "spine_twist": side_sign * look * 10 * D,
-            "neck_nod": -15 * D if d == "up" else 0.05}
+    head = {
+        "neck_shake": side_sign * look * 35 * D,
+        "spine_twist": side_sign * look * 10 * D,
+        "neck_nod": -15 * D if d == "up" else 0.05,
+    }
     k = Keys().hold(6).to(st.dur(14, p), **arm, **_lr(s, point=1.0), **head)
     k.hold(st.dur(30, p))
     k.to(st.dur(14, p), **_rest_arms(s), neck_shake=0.0, spine_twist=0.0, neck_nod=0.05).hold(6)
@@ -509,10 +581,16 @@ def punch(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     order = ["l", "r"] * p.reps if p.side == "both" else [_PREFIX[p.side or "right"]] * p.reps
     for s in order[: max(p.reps, 2) if p.side == "both" else p.reps]:
         sign = -1.0 if s == "l" else 1.0
-        k.to(max(st.dur(7, p), 6.0), **_lr(s, sh_flex=88 * D, sh_horiz=10 * D, sh_abd=8 * D, elbow=0.08),
-             spine_twist=sign * 20 * D)
-        k.to(max(st.dur(9, p), 7.0), **_lr(s, sh_flex=45 * D, sh_horiz=30 * D, sh_abd=20 * D, elbow=118 * D),
-             spine_twist=0.0)
+        k.to(
+            max(st.dur(7, p), 6.0),
+            **_lr(s, sh_flex=88 * D, sh_horiz=10 * D, sh_abd=8 * D, elbow=0.08),
+            spine_twist=sign * 20 * D,
+        )
+        k.to(
+            max(st.dur(9, p), 7.0),
+            **_lr(s, sh_flex=45 * D, sh_horiz=30 * D, sh_abd=20 * D, elbow=118 * D),
+            spine_twist=0.0,
+        )
         k.hold(st.dur(3, p))
     k.pose(12, _rest_arms("l", "r") | _both(knee=0.05)).hold(6)
     return k.render(), k.num_frames
@@ -524,10 +602,20 @@ def throw(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
     sign = 1.0 if s == "l" else -1.0  # spine twist towards the throwing arm's side winds up
     k = Keys().hold(6)
     for _ in range(p.reps):
-        k.to(st.dur(16, p), **_lr(s, sh_abd=100 * D, sh_twist=80 * D, elbow=90 * D, grip=0.8),
-             **_lr(o, sh_flex=50 * D, elbow=30 * D), spine_twist=sign * 25 * D, spine_bend=-5 * D)
-        k.to(6, **_lr(s, sh_flex=110 * D, sh_abd=60 * D, sh_twist=0.0, elbow=15 * D, grip=0.1),
-             **_lr(o, hip_flex=25 * D, knee=15 * D, sh_flex=0.05), spine_twist=-sign * 30 * D, spine_bend=18 * D)
+        k.to(
+            st.dur(16, p),
+            **_lr(s, sh_abd=100 * D, sh_twist=80 * D, elbow=90 * D, grip=0.8),
+            **_lr(o, sh_flex=50 * D, elbow=30 * D),
+            spine_twist=sign * 25 * D,
+            spine_bend=-5 * D,
+        )
+        k.to(
+            6,
+            **_lr(s, sh_flex=110 * D, sh_abd=60 * D, sh_twist=0.0, elbow=15 * D, grip=0.1),
+            **_lr(o, hip_flex=25 * D, knee=15 * D, sh_flex=0.05),
+            spine_twist=-sign * 30 * D,
+            spine_bend=18 * D,
+        )
         k.to(6, **_lr(s, sh_flex=40 * D, sh_horiz=40 * D, sh_abd=20 * D), spine_bend=25 * D)
         k.pose(st.dur(18, p), _rest_arms("l", "r") | _REST_LEGS | {"spine_twist": 0.0, "spine_bend": 0.03})
         k.hold(4)
@@ -571,8 +659,13 @@ def shake_head(p: ActionParams, st: _Style) -> tuple[Tracks, int]:
 
 
 _SPECS: tuple[ActionSpec, ...] = (
-    ActionSpec("walk", walk, directions=("forward", "backward", "circle_left", "circle_right"), reps=(2, 4),
-               speeds=("slow", "normal", "fast")),
+    ActionSpec(
+        "walk",
+        walk,
+        directions=("forward", "backward", "circle_left", "circle_right"),
+        reps=(2, 4),
+        speeds=("slow", "normal", "fast"),
+    ),
     ActionSpec("run", run, reps=(2, 5), speeds=("normal", "fast")),
     ActionSpec("turn", turn, sides=("left", "right"), directions=("quarter", "around"), speeds=("slow", "normal")),
     ActionSpec("spin", spin, sides=("left", "right"), speeds=("slow", "normal", "fast")),
@@ -582,8 +675,13 @@ _SPECS: tuple[ActionSpec, ...] = (
     ActionSpec("punch", punch, sides=("left", "right", "both"), reps=(2, 4), speeds=("normal", "fast")),
     ActionSpec("wave", wave, sides=("left", "right", "both"), reps=(2, 5), speeds=("slow", "normal", "fast")),
     ActionSpec("clap", clap, reps=(3, 7), speeds=("slow", "normal", "fast")),
-    ActionSpec("raise_arms", raise_arms, sides=("left", "right", "both"), directions=("up", "forward"),
-               speeds=("slow", "normal")),
+    ActionSpec(
+        "raise_arms",
+        raise_arms,
+        sides=("left", "right", "both"),
+        directions=("up", "forward"),
+        speeds=("slow", "normal"),
+    ),
     ActionSpec("bow", bow, reps=(1, 2), amplitudes=("small", "normal", "large"), speeds=("slow", "normal")),
     ActionSpec("sit_down", sit_down, speeds=("slow", "normal", "fast"), end="sit"),
     ActionSpec("stand_up", stand_up, speeds=("slow", "normal", "fast"), start="sit"),
@@ -598,8 +696,14 @@ _SPECS: tuple[ActionSpec, ...] = (
     ActionSpec("march", march, reps=(2, 4), speeds=("slow", "normal", "fast")),
     ActionSpec("throw", throw, sides=("left", "right"), reps=(1, 2)),
     ActionSpec("hop", hop, sides=("left", "right"), reps=(2, 4), speeds=("normal", "fast")),
-    ActionSpec("arm_circles", arm_circles, sides=("left", "right", "both"), directions=("forward", "backward"),
-               reps=(2, 5), speeds=("normal", "fast")),
+    ActionSpec(
+        "arm_circles",
+        arm_circles,
+        sides=("left", "right", "both"),
+        directions=("forward", "backward"),
+        reps=(2, 5),
+        speeds=("normal", "fast"),
+    ),
 )
 
 #: The vocabulary, by name.
@@ -653,8 +757,10 @@ def _fit(steps: list[Step], style: _Style) -> tuple[list[Step], Tracks, int]:
             p = steps[longest].params
             steps[longest] = Step(steps[longest].action, replace(p, reps=p.reps - 1))
         elif any(s.params.speed == "slow" for s in steps):
-            steps = [Step(s.action, replace(s.params, speed="normal") if s.params.speed == "slow" else s.params)
-                     for s in steps]
+            steps = [
+                Step(s.action, replace(s.params, speed="normal") if s.params.speed == "slow" else s.params)
+                for s in steps
+            ]
         elif len(steps) > 1:
             steps = steps[:1]
         else:
@@ -680,10 +786,13 @@ def make_clip(rng: np.random.Generator, action: str, *, second: str | None = Non
 
 def _idle(tracks: Tracks, n: int, rng: np.random.Generator) -> None:
     """Breathing, small head, finger and face wander, so that equal parameters never give identical clips."""
-    add(tracks, n,
+    add(
+        tracks,
+        n,
         spine_bend=1.2 * D * smooth_noise(n, rng, 110.0),
         neck_nod=2.0 * D * smooth_noise(n, rng, 80.0),
         neck_shake=3.0 * D * smooth_noise(n, rng, 120.0),
         l_grip=0.06 * smooth_noise(n, rng, 60.0),
         r_grip=0.06 * smooth_noise(n, rng, 60.0),
-        **{f"expr_{i}": 0.25 * smooth_noise(n, rng, 70.0) + rng.normal(0.0, 0.3) for i in range(5)})
+        **{f"expr_{i}": 0.25 * smooth_noise(n, rng, 70.0) + rng.normal(0.0, 0.3) for i in range(5)},
+    )

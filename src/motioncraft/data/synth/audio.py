@@ -73,8 +73,9 @@ class SpeechScript:
         return self.onsets[self.stress]
 
 
-def speech_script(rng: np.random.Generator, duration: float, *, pitch: float | None = None,
-                  rate: float | None = None) -> SpeechScript:
+def speech_script(
+    rng: np.random.Generator, duration: float, *, pitch: float | None = None, rate: float | None = None
+) -> SpeechScript:
     """A random script filling ``duration`` seconds; ``rate`` is syllables a second (default 4-6)."""
     rate = float(rng.uniform(4.0, 6.0)) if rate is None else rate
     pitch = float(rng.uniform(95.0, 210.0)) if pitch is None else pitch
@@ -162,8 +163,15 @@ def synth_speech(script: SpeechScript, rng: np.random.Generator, sample_rate: in
     voiced = np.zeros(n)
     for k in range(1, _HARMONICS + 1):  # over harmonics, vectorised over samples
         f = k * f0[ctrl]
-        gain = (1.0 / (1.0 + ((f - formants[:, 0]) / 110.0) ** 2) + 0.7 / (1.0 + ((f - formants[:, 1]) / 150.0) ** 2)
-                + 0.03) / k**0.5 * (f < 0.45 * sample_rate)
+        gain = (
+            (
+                1.0 / (1.0 + ((f - formants[:, 0]) / 110.0) ** 2)
+                + 0.7 / (1.0 + ((f - formants[:, 1]) / 150.0) ** 2)
+                + 0.03
+            )
+            / k**0.5
+            * (f < 0.45 * sample_rate)
+        )
         voiced += np.repeat(gain, _CONTROL)[:n] * cur
         prev, cur = cur, 2.0 * cos1 * cur - prev  # sin((k + 1) x) = 2 cos(x) sin(k x) - sin((k - 1) x)
     # consonants: short bursts of high-passed noise just before most syllable onsets
@@ -203,16 +211,20 @@ class Groove:
 
 
 #: The six genres of the synthetic dance sequences and their music.
-GROOVES: Mapping[str, Groove] = MappingProxyType({
-    "street": Groove((84, 100), kick=(0, 7, 10), snare=(4, 12), hat=tuple(range(0, 16, 2)), swing=0.3, bass=0.7,
-                     major=False),
-    "house": Groove((118, 128), kick=(0, 4, 8, 12), snare=(4, 12), hat=(2, 6, 10, 14), bass=0.5, pad=0.3),
-    "latin": Groove((96, 112), kick=(0, 4, 8, 12), snare=(3, 6, 11, 14), hat=tuple(range(0, 16, 2)), bass=0.6),
-    "pop": Groove((104, 122), kick=(0, 6, 8), snare=(4, 12), hat=tuple(range(0, 16, 2)), pad=0.35),
-    "folk": Groove((80, 96), kick=(0, 8), snare=(12,), hat=(4, 12), bass=0.4, pad=0.45, major=False),
-    "electro": Groove((136, 160), kick=(0, 10), snare=(4, 12), hat=tuple(range(16)), bass=0.6, pad=0.2,
-                      major=False),
-})
+GROOVES: Mapping[str, Groove] = MappingProxyType(
+    {
+        "street": Groove(
+            (84, 100), kick=(0, 7, 10), snare=(4, 12), hat=tuple(range(0, 16, 2)), swing=0.3, bass=0.7, major=False
+        ),
+        "house": Groove((118, 128), kick=(0, 4, 8, 12), snare=(4, 12), hat=(2, 6, 10, 14), bass=0.5, pad=0.3),
+        "latin": Groove((96, 112), kick=(0, 4, 8, 12), snare=(3, 6, 11, 14), hat=tuple(range(0, 16, 2)), bass=0.6),
+        "pop": Groove((104, 122), kick=(0, 6, 8), snare=(4, 12), hat=tuple(range(0, 16, 2)), pad=0.35),
+        "folk": Groove((80, 96), kick=(0, 8), snare=(12,), hat=(4, 12), bass=0.4, pad=0.45, major=False),
+        "electro": Groove(
+            (136, 160), kick=(0, 10), snare=(4, 12), hat=tuple(range(16)), bass=0.6, pad=0.2, major=False
+        ),
+    }
+)
 GENRES: tuple[str, ...] = tuple(GROOVES)
 _MAJOR = ((0, 4, 7), (5, 9, 12), (7, 11, 14), (9, 12, 16))  # I IV V vi
 _MINOR = ((0, 3, 7), (8, 12, 15), (3, 7, 10), (10, 14, 17))  # i VI III VII
@@ -245,16 +257,29 @@ def music_score(genre: str, rng: np.random.Generator, duration: float) -> Score:
     """A random piece of ``genre`` lasting ``duration`` seconds."""
     groove = GROOVES[genre]
     progression = tuple(int(i) for i in rng.permutation(4))
-    return Score(genre=genre, bpm=float(rng.uniform(*groove.bpm)), offset=float(rng.uniform(0.15, 0.45)),
-                 duration=float(duration), root=int(rng.integers(40, 48)), progression=progression)
+    return Score(
+        genre=genre,
+        bpm=float(rng.uniform(*groove.bpm)),
+        offset=float(rng.uniform(0.15, 0.45)),
+        duration=float(duration),
+        root=int(rng.integers(40, 48)),
+        progression=progression,
+    )
 
 
 def _midi_hz(note: np.ndarray | float) -> np.ndarray:
     return 440.0 * 2.0 ** ((np.asarray(note, dtype=np.float64) - 69.0) / 12.0)
 
 
-def _hit_train(score: Score, steps: tuple[int, ...], swing: float, sample_rate: int, n: int,
-               rng: np.random.Generator, accent: float = 0.25) -> np.ndarray:
+def _hit_train(
+    score: Score,
+    steps: tuple[int, ...],
+    swing: float,
+    sample_rate: int,
+    n: int,
+    rng: np.random.Generator,
+    accent: float = 0.25,
+) -> np.ndarray:
     """Impulses (with slight velocity variation) at the given sixteenth steps of every bar."""
     sixteenth = score.beat_period / 4.0
     bars = int(math.ceil((score.duration - score.offset) / (4 * score.beat_period))) + 1
@@ -277,7 +302,9 @@ def synth_music(score: Score, rng: np.random.Generator, sample_rate: int = MUSIC
     tk = np.arange(int(0.35 * sample_rate)) / sample_rate
     kick = np.sin(2 * np.pi * (45.0 * tk + 65.0 * 0.04 * (1.0 - np.exp(-tk / 0.04)))) * np.exp(-tk / 0.12)
     ts = np.arange(int(0.2 * sample_rate)) / sample_rate
-    snare = (0.6 * np.diff(rng.standard_normal(len(ts) + 1)) + 0.5 * np.sin(2 * np.pi * 185.0 * ts)) * np.exp(-ts / 0.06)
+    snare = (0.6 * np.diff(rng.standard_normal(len(ts) + 1)) + 0.5 * np.sin(2 * np.pi * 185.0 * ts)) * np.exp(
+        -ts / 0.06
+    )
     th = np.arange(int(0.06 * sample_rate)) / sample_rate
     hat = np.diff(np.diff(rng.standard_normal(len(th) + 2))) * np.exp(-th / 0.012)
     drums = (

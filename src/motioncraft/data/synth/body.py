@@ -71,8 +71,10 @@ _X, _Y, _Z = (0, 1, 2)
 _HALF_PI = math.pi / 2
 _CENTRAL_JOINTS: dict[int, tuple[tuple[int, str, float, float], ...]] = {
     0: ((_Y, "yaw", 1.0, 0.0), (_X, "root_pitch", 1.0, 0.0), (_Z, "root_roll", -1.0, 0.0)),
-    **{j: ((_Y, "spine_twist", 1 / 3, 0.0), (_X, "spine_bend", 1 / 3, 0.0), (_Z, "spine_side", -1 / 3, 0.0))
-       for j in (3, 6, 9)},
+    **{
+        j: ((_Y, "spine_twist", 1 / 3, 0.0), (_X, "spine_bend", 1 / 3, 0.0), (_Z, "spine_side", -1 / 3, 0.0))
+        for j in (3, 6, 9)
+    },
     **{j: ((_Y, "neck_shake", 0.5, 0.0), (_X, "neck_nod", 0.5, 0.0), (_Z, "neck_tilt", -0.5, 0.0)) for j in (12, 15)},
 }
 _LEFT_JOINTS: dict[int, tuple[tuple[int, str, float, float], ...]] = {
@@ -80,8 +82,12 @@ _LEFT_JOINTS: dict[int, tuple[tuple[int, str, float, float], ...]] = {
     4: ((_X, "knee", 1.0, 0.0),),
     7: ((_X, "ankle", 1.0, 0.0),),
     13: ((_Z, "collar", 1.0, 0.0),),
-    16: ((_Y, "sh_horiz", -1.0, 0.0), (_X, "sh_flex", -1.0, 0.0), (_Z, "sh_abd", 1.0, -_HALF_PI),
-         (_X, "sh_twist", -1.0, 0.0)),
+    16: (
+        (_Y, "sh_horiz", -1.0, 0.0),
+        (_X, "sh_flex", -1.0, 0.0),
+        (_Z, "sh_abd", 1.0, -_HALF_PI),
+        (_X, "sh_twist", -1.0, 0.0),
+    ),
     18: ((_Y, "elbow", -1.0, 0.0),),
     20: ((_Z, "wrist", -1.0, 0.0),),
 }
@@ -191,8 +197,9 @@ def rest_skeleton(betas: np.ndarray) -> RestSkeleton:
     return RestSkeleton(betas.astype(np.float64), joints, floor, joints[list(_FEET), 1] - floor)
 
 
-def forward_kinematics(rotations: np.ndarray | torch.Tensor, offsets: np.ndarray,
-                       joints: Sequence[int] | None = None) -> np.ndarray:
+def forward_kinematics(
+    rotations: np.ndarray | torch.Tensor, offsets: np.ndarray, joints: Sequence[int] | None = None
+) -> np.ndarray:
     """Positions ``(F, J, 3)`` of ``joints`` (default all of 0..21) at translation 0.
 
     ``rotations`` are axis-angles ``(F, 22, 3)`` or unit quaternions ``(F, 22, 4)`` (xyzw); the root rotates
@@ -250,8 +257,10 @@ def root_translation(tracks: Mapping[str, np.ndarray], num_frames: int, contact:
     walking, squatting or lunging travel as far as the legs carry them. Displacements are in the heading
     frame: ``yaw`` 0 faces +z and a positive ``side`` step goes to the subject's left. ``lift`` adds flight.
     """
-    vals = {k: np.broadcast_to(tracks.get(k, BODY_CHANNELS[k]), (num_frames,))
-            for k in ("yaw", "fwd", "side", "lift", "plant")}
+    vals = {
+        k: np.broadcast_to(tracks.get(k, BODY_CHANNELS[k]), (num_frames,))
+        for k in ("yaw", "fwd", "side", "lift", "plant")
+    }
     step = np.diff(contact.feet, axis=0, prepend=contact.feet[:1])  # (F, 4, 3) heading-frame foot motion
     lock = -(contact.weights[..., None] * step).sum(axis=1) * vals["plant"][:, None]
     d_side = np.diff(vals["side"], prepend=vals["side"][:1]) + lock[:, 0]
@@ -282,8 +291,9 @@ def body_values_batch(items: Sequence[tuple[Mapping[str, np.ndarray], int, RestS
     heading[:, 3] = np.cos(0.5 * yaw)
     root = roma.unitquat_to_rotvec(roma.quat_product(torch.from_numpy(heading), quats[:, 0])).numpy()
     outs: list[np.ndarray] = []
-    for (tracks, n, sk), r, rv, ft in zip(items, np.split(root, cuts), np.split(rotvecs, cuts),
-                                          np.split(feet, cuts), strict=True):
+    for (tracks, n, sk), r, rv, ft in zip(
+        items, np.split(root, cuts), np.split(rotvecs, cuts), np.split(feet, cuts), strict=True
+    ):
         out = np.zeros((n, FRAME_DIM))
         out[:, SLICES["root_orient"]] = r
         out[:, SLICES["pose_body"]] = rv[:, 1:].reshape(n, -1)

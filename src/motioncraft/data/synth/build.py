@@ -127,7 +127,11 @@ def text_sequences(indices: Sequence[int], seed: int, bodies: Sequence[RestSkele
     frames = to_frames_batch([(c.tracks, c.num_frames, bodies[s]) for _, c, s, _ in clips])
     return [
         SynthSequence(
-            id=text_id(i), kind="text", split=text_split(i), motion=f, captions=tuple(caps),
+            id=text_id(i),
+            kind="text",
+            split=text_split(i),
+            motion=f,
+            captions=tuple(caps),
             meta={"kind": "text", "actions": [s.as_dict() for s in clip.steps], "body_shape": shape},
         )
         for (i, clip, shape, caps), f in zip(clips, frames, strict=True)
@@ -153,14 +157,27 @@ def speech_sequences(indices: Sequence[int], seed: int, bodies: Sequence[RestSke
         samples = synth_speech(script, rng, SPEECH_SR)
         energy = frame_energy(samples, SPEECH_SR, n, FPS)
         tracks, strokes = gesture_tracks(script, energy, style, rng)
-        meta = {"kind": "speech", "speaker": slot, "handedness": style.handedness, "transcript": script.transcript,
-                "stroke_times": np.round(strokes, 4).tolist(),
-                "stressed_onsets": np.round(script.stressed_onsets, 4).tolist(), "body_shape": shape}
+        meta = {
+            "kind": "speech",
+            "speaker": slot,
+            "handedness": style.handedness,
+            "transcript": script.transcript,
+            "stroke_times": np.round(strokes, 4).tolist(),
+            "stressed_onsets": np.round(script.stressed_onsets, 4).tolist(),
+            "body_shape": shape,
+        }
         made.append((j, n, tracks, shape, samples, script.transcript, meta))
     frames = to_frames_batch([(tr, n, bodies[s]) for _, n, tr, s, _, _, _ in made])
     return [
-        SynthSequence(id=speech_id(j), kind="speech", split=SPLIT_CYCLE[(j // NUM_SPEAKERS) % len(SPLIT_CYCLE)],
-                      motion=f, captions=(speech_caption(text),), audio=(samples, SPEECH_SR), meta=meta)
+        SynthSequence(
+            id=speech_id(j),
+            kind="speech",
+            split=SPLIT_CYCLE[(j // NUM_SPEAKERS) % len(SPLIT_CYCLE)],
+            motion=f,
+            captions=(speech_caption(text),),
+            audio=(samples, SPEECH_SR),
+            meta=meta,
+        )
         for (j, _, _, _, samples, text, meta), f in zip(made, frames, strict=True)
     ]
 
@@ -179,13 +196,28 @@ def music_sequences(indices: Sequence[int], seed: int, bodies: Sequence[RestSkel
         style = str(rng.choice(STYLES[genre]))
         song = song_title(rng)
         shape = int(rng.integers(len(bodies)))
-        meta = {"kind": "music", "genre": genre, "style": style, "song": song, "bpm": round(score.bpm, 3),
-                "beat_times": np.round(score.beats, 4).tolist(), "moves": moves, "body_shape": shape}
+        meta = {
+            "kind": "music",
+            "genre": genre,
+            "style": style,
+            "song": song,
+            "bpm": round(score.bpm, 3),
+            "beat_times": np.round(score.beats, 4).tolist(),
+            "moves": moves,
+            "body_shape": shape,
+        }
         made.append((j, n, tracks, shape, samples, score, dance_caption(genre, style, song), meta))
     frames = to_frames_batch([(tr, n, bodies[s]) for _, n, tr, s, *_ in made])
     return [
-        SynthSequence(id=music_id(j), kind="music", split=SPLIT_CYCLE[(j // len(GENRES)) % len(SPLIT_CYCLE)],
-                      motion=settle_on_beats(f, score), captions=(caption,), audio=(samples, MUSIC_SR), meta=meta)
+        SynthSequence(
+            id=music_id(j),
+            kind="music",
+            split=SPLIT_CYCLE[(j // len(GENRES)) % len(SPLIT_CYCLE)],
+            motion=settle_on_beats(f, score),
+            captions=(caption,),
+            audio=(samples, MUSIC_SR),
+            meta=meta,
+        )
         for (j, _, _, _, samples, score, caption, meta), f in zip(made, frames, strict=True)
     ]
 
@@ -196,8 +228,9 @@ _IDS = MappingProxyType({"text": text_id, "speech": speech_id, "music": music_id
 _MODALITY = MappingProxyType({"speech": "speech", "music": "music"})
 
 
-def generate(kind: str, indices: Sequence[int], seed: int = 0,
-             bodies: Sequence[RestSkeleton] | None = None) -> list[SynthSequence]:
+def generate(
+    kind: str, indices: Sequence[int], seed: int = 0, bodies: Sequence[RestSkeleton] | None = None
+) -> list[SynthSequence]:
     """Sequences ``indices`` of ``kind`` (``text``, ``speech`` or ``music``) without writing anything."""
     return _GENERATORS[kind](list(indices), seed, skeletons() if bodies is None else bodies)
 
@@ -230,12 +263,25 @@ def build_synth(
     extractors = {m: _extractor(m) for kind, m in _MODALITY.items() if counts[kind] > 0}
     params = {**{f"num_{k}": v for k, v in counts.items()}, "seed": int(seed), "generator": "motioncraft.data.synth/1"}
     bodies = skeletons()
-    batches = [(kind, list(range(start, min(start + _BATCH, count))))
-               for kind, count in counts.items() for start in range(0, count, _BATCH)]
+    batches = [
+        (kind, list(range(start, min(start + _BATCH, count))))
+        for kind, count in counts.items()
+        for start in range(0, count, _BATCH)
+    ]
     timings = dict.fromkeys(counts, 0.0)
-    with _one_torch_thread(), DatasetWriter(out_dir, name=NAME, licence=LICENCE, sources=[], overwrite=overwrite, params=params,
-                       description=DESCRIPTION,
-                       modalities={m: float(rate) for m, (_, rate) in extractors.items()}) as writer:
+    with (
+        _one_torch_thread(),
+        DatasetWriter(
+            out_dir,
+            name=NAME,
+            licence=LICENCE,
+            sources=[],
+            overwrite=overwrite,
+            params=params,
+            description=DESCRIPTION,
+            modalities={m: float(rate) for m, (_, rate) in extractors.items()},
+        ) as writer,
+    ):
         for kind, indices in progress_iter(batches, description="synthesising", enabled=progress):
             t0 = time.perf_counter()
             todo = [i for i in indices if not writer.has(_IDS[kind](i))]
@@ -245,8 +291,16 @@ def build_synth(
                     extract, _ = extractors[_MODALITY[kind]]
                     samples, rate = seq.audio  # type: ignore[misc]
                     features = {_MODALITY[kind]: extract(samples, sample_rate=rate)}
-                writer.add(seq.id, motion=seq.motion, present=present_mask(), split=seq.split,
-                           captions=list(seq.captions), features=features, audio=seq.audio, meta=seq.meta)
+                writer.add(
+                    seq.id,
+                    motion=seq.motion,
+                    present=present_mask(),
+                    split=seq.split,
+                    captions=list(seq.captions),
+                    features=features,
+                    audio=seq.audio,
+                    meta=seq.meta,
+                )
             timings[kind] += time.perf_counter() - t0
     log.info("synth dataset %s: %s", out_dir, ", ".join(f"{counts[k]} {k} in {v:.1f} s" for k, v in timings.items()))
     return Path(out_dir)

@@ -46,8 +46,9 @@ def speaking_activity(script: SpeechScript, num_frames: int, ramp: float = 9.0) 
     return np.max(np.stack(per_phrase), axis=0)
 
 
-def gesture_tracks(script: SpeechScript, energy: np.ndarray, style: SpeakerStyle,
-                   rng: np.random.Generator) -> tuple[Tracks, np.ndarray]:
+def gesture_tracks(
+    script: SpeechScript, energy: np.ndarray, style: SpeakerStyle, rng: np.random.Generator
+) -> tuple[Tracks, np.ndarray]:
     """Channel tracks of a speaker saying ``script``, and the stroke times (seconds).
 
     ``energy`` is the audio's RMS envelope at motion frames (see :func:`~.audio.frame_energy`).
@@ -71,19 +72,25 @@ def gesture_tracks(script: SpeechScript, energy: np.ndarray, style: SpeakerStyle
         else:
             mine = stroke_frames
         beat = bumps(n, mine, width=2.2)
-        add(tracks, n, **{
-            f"{s}_elbow": speaking * 55 * D * a - beat * 24 * D * a,
-            f"{s}_sh_flex": speaking * 22 * D * a - beat * 6 * D * a,
-            f"{s}_sh_abd": speaking * 8 * D,
-            f"{s}_sh_horiz": speaking * 14 * D * a,
-            f"{s}_wrist": beat * 18 * D,
-            f"{s}_grip": -0.18 * speaking,
-            f"{s}_spread": 0.45 * beat,
-        })
+        add(
+            tracks,
+            n,
+            **{
+                f"{s}_elbow": speaking * 55 * D * a - beat * 24 * D * a,
+                f"{s}_sh_flex": speaking * 22 * D * a - beat * 6 * D * a,
+                f"{s}_sh_abd": speaking * 8 * D,
+                f"{s}_sh_horiz": speaking * 14 * D * a,
+                f"{s}_wrist": beat * 18 * D,
+                f"{s}_grip": -0.18 * speaking,
+                f"{s}_spread": 0.45 * beat,
+            },
+        )
     nod = bumps(n, stroke_frames, width=3.0)
     idle = 1.0 - 0.6 * speaking
     sway = style.sway
-    add(tracks, n,
+    add(
+        tracks,
+        n,
         neck_nod=6 * D * nod + 3 * D * smooth_noise(n, rng, 60.0),
         neck_shake=8 * D * smooth_noise(n, rng, 90.0),
         neck_tilt=3 * D * smooth_noise(n, rng, 120.0),
@@ -97,5 +104,6 @@ def gesture_tracks(script: SpeechScript, energy: np.ndarray, style: SpeakerStyle
         expr_1=0.9 * bumps(n, stroke_frames, width=4.0),
         expr_2=0.5 * smooth_noise(n, rng, 80.0),
         expr_3=0.8 * np.convolve(loud, np.ones(15) / 15.0, mode="same"),
-        expr_4=0.4 * speaking)
+        expr_4=0.4 * speaking,
+    )
     return tracks, np.array(strokes)

@@ -32,7 +32,9 @@ _FLEX_AXIS = {f: np.array([0.0, 0.0, -1.0]) for f in _FINGERS[:4]} | {"thumb": n
 _SPREAD_AXIS = np.array([0.0, 1.0, 0.0])
 
 
-def _template(flexion: Mapping[str, tuple[float, float, float]], spread: Mapping[str, float] | None = None) -> np.ndarray:
+def _template(
+    flexion: Mapping[str, tuple[float, float, float]], spread: Mapping[str, float] | None = None
+) -> np.ndarray:
     """Left-hand axis-angles ``(15, 3)`` from per-finger flexion of the three segments (degrees)."""
     out = np.zeros((NUM_HAND_JOINTS, 3))
     for f, finger in enumerate(_FINGERS):
@@ -44,10 +46,12 @@ def _template(flexion: Mapping[str, tuple[float, float, float]], spread: Mapping
     return out
 
 
-_FIST = _template({"index": (80, 95, 55), "middle": (85, 95, 55), "ring": (85, 95, 55), "pinky": (85, 90, 50),
-                   "thumb": (40, 25, 35)})
-_POINT = _template({"middle": (85, 95, 55), "ring": (85, 95, 55), "pinky": (85, 90, 50), "thumb": (45, 25, 30),
-                    "index": (2, 2, 0)})
+_FIST = _template(
+    {"index": (80, 95, 55), "middle": (85, 95, 55), "ring": (85, 95, 55), "pinky": (85, 90, 50), "thumb": (40, 25, 35)}
+)
+_POINT = _template(
+    {"middle": (85, 95, 55), "ring": (85, 95, 55), "pinky": (85, 90, 50), "thumb": (45, 25, 30), "index": (2, 2, 0)}
+)
 # palm down with the thumb forward: the index fans towards +z (negative y-rotation), the pinky towards -z
 _SPREAD = _template({}, {"index": -12.0, "middle": -3.0, "ring": 8.0, "pinky": 16.0, "thumb": -15.0})
 
@@ -78,4 +82,3 @@ def face_hand_values(tracks: Mapping[str, np.ndarray], num_frames: int, frames: 
     frames[:, expr.start : expr.start + NUM_EXPR_CHANNELS] = np.stack(
         [col[f"expr_{i}"] for i in range(NUM_EXPR_CHANNELS)], axis=1
     )
-
