@@ -96,3 +96,14 @@ def test_upload_names_cannot_escape_the_upload_folder(studio, wav):
 def test_audio_longer_than_the_servers_limit_is_refused(studio, long_wav):
     with pytest.raises(InputFileError, match=r"long.wav: lasts over 10 s, the longest this server takes"):
         studio.generate(Request(text="a long talk", inputs={"speech": str(long_wav)}, steps=2))
+
+
+def test_installed_modalities_without_a_loaded_branch_are_named_on_the_page(studio):
+    # the shipped music plugin is installed, but only the speech branch is loaded: its input cannot work
+    assert studio.modalities == ["speech"] and studio.unloaded_modalities == ["music"]
+    pytest.importorskip("gradio")
+    from motioncraft.app.page import build_page
+
+    page = build_page(studio)
+    texts = [str(c.get("props", {}).get("value", "")) for c in page.config["components"]]
+    assert any("Also installed: music" in t and "--branch" in t for t in texts), texts

@@ -80,6 +80,12 @@ def build_page(studio: Studio, *, max_queue: int = 16, default_steps: int = 50, 
                         )
                     else:
                         inputs.append(gr.File(label=f"{name} input", type="filepath", elem_id=f"mc-input-{name}"))
+                if studio.unloaded_modalities:
+                    gr.Markdown(
+                        f"Also installed: {', '.join(studio.unloaded_modalities)}. Their inputs appear when the "
+                        "server is started with a branch trained for them (`motioncraft serve --branch ...`).",
+                        elem_id="mc-unloaded",
+                    )
                 with gr.Accordion("Settings", open=True):
                     seconds = gr.Number(
                         label=f"Seconds (blank: the audio's length, or 6; at most {studio.max_seconds:g})",

@@ -91,6 +91,14 @@ class Studio:
         """The conditions a request may carry besides text: one per loaded branch."""
         return list(self.pipeline.branches)
 
+    @property
+    def unloaded_modalities(self) -> list[str]:
+        """Installed, working modality plugins the page cannot use because no branch of theirs is loaded."""
+        from motioncraft.plugins.registry import Registry
+
+        registry = getattr(self.pipeline, "registry", None) or Registry.discover()
+        return sorted(set(registry.specs()) - set(self.modalities))
+
     def is_audio(self, modality: str) -> bool:
         """Whether ``modality`` takes audio (upload or microphone) rather than another file."""
         from motioncraft.errors import PluginError
