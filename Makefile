@@ -32,10 +32,10 @@ contact-sheet: setup
 test: setup
 	$(BIN)/python -m pytest -q
 
-# the slow end-to-end runs CI adds to `make test`: every paper-scale recipe for two steps (and under DDP), and
-# the browser test's audio upload and bad upload
+# the slow end-to-end runs CI adds to `make test`: every paper-scale recipe for two steps (and under DDP), the
+# browser test's audio upload and bad upload, and a scaffolded plugin installed, trained, generated with and scored
 test-e2e: setup
-	$(BIN)/python -m pytest -q -m slow tests/training/test_paper_recipes.py tests/app/test_browser.py
+	$(BIN)/python -m pytest -q -m slow tests/training/test_paper_recipes.py tests/app/test_browser.py tests/plugins/test_scaffold.py
 
 test-all: setup
 	$(BIN)/python -m pytest -q -m ''

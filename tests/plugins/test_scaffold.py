@@ -219,6 +219,7 @@ def installed(tmp_path):
         run([sys.executable, "-m", "pip", "uninstall", "-y", "-q", DIST], tmp_path)
 
 
+@pytest.mark.slow  # ~90 s on 2 cores: make test-e2e (which CI runs); the in-process checks above stay in make test
 def test_installed_package_is_listed_passes_its_own_tests_trains_generates_and_is_scored(
     installed, tmp_path, model_dir
 ):
