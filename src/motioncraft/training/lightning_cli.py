@@ -14,6 +14,7 @@ Lightning's own deprecation warnings and tips are not shown (:func:`~motioncraft
 from __future__ import annotations
 
 import contextlib
+import inspect
 import re
 import warnings
 from collections.abc import Iterator
@@ -225,7 +226,10 @@ def _make_cli(
             from motioncraft.training.control import ControlTraining
 
             def with_registry(class_type: type, *args: Any, **kwargs: Any) -> Any:
-                return class_type(*args, _registry=registry, **kwargs)
+                # a subclass whose own __init__ does not take _registry discovers the plugins itself
+                if "_registry" in inspect.signature(class_type).parameters:
+                    kwargs["_registry"] = registry
+                return class_type(*args, **kwargs)
 
             with warnings.catch_warnings():  # jsonargparse 4.49+ flags add_instantiator, which Lightning uses too
                 warnings.simplefilter("ignore", DeprecationWarning)
