@@ -46,6 +46,7 @@ EXAMPLE_KEYS = (
     "body_angular_speed",
     "joint_jerk",
     "foot_skating",
+    "foot_lift",
     "penetration",
     "penetration_frames",
     "energy_body",

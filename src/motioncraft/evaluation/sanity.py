@@ -31,6 +31,7 @@ from torch import Tensor
 
 from motioncraft.evaluation.metrics.sanity import (
     BodyAngularSpeed,
+    FootLift,
     FootSkatingRatio,
     GroundPenetration,
     JointJerk,
@@ -83,6 +84,7 @@ SANITY_METRICS: Mapping[str, SanityInfo] = MappingProxyType(
         "body_angular_speed": SanityInfo("Body ang. speed", "rad/s"),
         "joint_jerk": SanityInfo("Jerk", "m/s³"),
         "foot_skating": SanityInfo("Foot skating", "ratio"),
+        "foot_lift": SanityInfo("Foot lift", "cm"),
         "penetration": SanityInfo("Penetration", "cm"),
         "penetration_frames": SanityInfo("Penetrating", "frames"),
         "energy_body": SanityInfo("Energy body", "gen/GT"),
@@ -160,6 +162,7 @@ class SanityScores:
             "body_angular_speed": BodyAngularSpeed(fps=fps),
             "joint_jerk": JointJerk(fps=fps),
             "foot_skating": FootSkatingRatio(floor=self.floor, fps=fps),
+            "foot_lift": FootLift(fps=fps),
         }
         self.penetration = GroundPenetration(floor=self.floor)
         self.travel = RootTravel()

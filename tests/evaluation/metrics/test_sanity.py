@@ -13,6 +13,7 @@ import torch
 
 from motioncraft.evaluation.metrics.sanity import (
     BodyAngularSpeed,
+    FootLift,
     FootSkatingRatio,
     GroundPenetration,
     JointJerk,
@@ -20,6 +21,7 @@ from motioncraft.evaluation.metrics.sanity import (
     RootJitter,
     RootStep,
     RootTravel,
+    foot_lifts,
     reference_floor,
     skate_window,
     sole_heights,
@@ -170,6 +172,30 @@ def test_planted_feet_do_not_skate_while_the_body_turns_in_place():
     motion = still(31)
     motion[0, :, 1] = 1.0 * seconds(31)  # 1 rad/s about the vertical: feet swing ~0.1 m/s
     assert value(FootSkatingRatio(floor=rest_floor()), motion) == 0.0
+
+
+def test_foot_lift_is_the_height_difference_of_each_foot_s_lower_sole():
+    heights = torch.tensor([[[0.0, 0.1, 0.0, 0.0], [0.2, 0.3, 0.0, 0.05], [0.0, 0.0, 0.4, 0.1]]], dtype=torch.float64)
+    lift, valid = foot_lifts(heights)
+    assert lift[0].tolist() == pytest.approx([0.0, 0.2, 0.1], rel=REL)
+    assert valid.all()
+    with pytest.raises(ValueError, match="sole heights"):
+        foot_lifts(heights[..., :3])
+
+
+def test_a_body_gliding_on_both_feet_lifts_no_foot_and_one_raising_a_leg_does():
+    """The walk prompt's failure the skating ratio missed: travelling with both feet level scores ~0."""
+    # the neutral rest pose is left/right symmetric to well under a millimetre
+    assert value(FootLift(), walk(31, 1.0)) == pytest.approx(0.0, abs=0.05)
+    motion = walk(31, 1.0)
+    hip = joint_dims(1)  # left hip: the leg swung out to horizontal for the second half
+    motion[0, 15:, hip.start] = -math.pi / 2
+    metric = FootLift()
+    metric.update(motion)
+    lifts = foot_lifts(sole_heights(motion, joint_positions(motion)))[0][0]
+    assert float(lifts[:15].max()) < 5e-4
+    assert float(lifts[15:].min()) > 0.3  # the left foot a leg's length up, give or take the foot
+    assert metric.compute()["foot_lift"].item() == pytest.approx(100 * float(lifts.mean()), rel=REL)
 
 
 def test_a_body_sunk_three_centimetres_into_the_floor():

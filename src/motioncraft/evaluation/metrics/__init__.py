@@ -1,6 +1,6 @@
 """MC-Bench metrics as DDP-safe ``torchmetrics.Metric`` subclasses; each ``compute()`` returns a dict that
 includes the sample counts behind the figure (report them with it, DESIGN.md §8). :mod:`.sanity` holds the
-motion-sanity metrics (root travel and jitter, angular speed, jerk, foot skating, penetration, motion energy)."""
+motion-sanity metrics (root travel and jitter, angular speed, jerk, foot skating, foot lift, penetration, motion energy)."""
 
 from motioncraft.evaluation.metrics.beat_alignment import (
     BODY_JOINTS,
@@ -15,6 +15,7 @@ from motioncraft.evaluation.metrics.fid import FrechetDistance, frechet_distance
 from motioncraft.evaluation.metrics.r_precision import MultimodalDistance, RPrecision, retrieval_ranks
 from motioncraft.evaluation.metrics.sanity import (
     BodyAngularSpeed,
+    FootLift,
     FootSkatingRatio,
     GroundPenetration,
     JointJerk,
@@ -30,6 +31,7 @@ __all__ = [
     "BodyAngularSpeed",
     "Diversity",
     "FaceL2",
+    "FootLift",
     "FootSkatingRatio",
     "FrechetDistance",
     "GroundPenetration",

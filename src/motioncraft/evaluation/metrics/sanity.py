@@ -23,6 +23,10 @@ frames counts only where all ``k + 1`` frames are valid. Definitions and units:
   GMD's window is 5 frames at HumanML3D's 20 fps; the speed is in m/s, so it carries over unchanged, and the
   window keeps its duration: the nearest odd frame count, 7 frames at 30 fps (5 at 20 fps). The ratio pools
   all frame pairs of all sequences (GMD averages per-sequence ratios of equal-length padded clips).
+* **foot lift** (cm): mean over frames of the height difference between the two feet, each foot's height being
+  the lower of its two soles (ankle, toe; see *foot heights*). A person standing, or gliding with both feet on the
+  floor, scores 0; walking, running and dancing raise one foot while the other stands (the synthetic dataset's real walks:
+  about 6 cm). It is what the skating ratio misses: a body that travels without stepping.
 * **ground penetration** (cm): mean depth of the lowest sole point under the foot joints (ankles, toes; see
   *foot heights*) below the floor over the frames where it is below, and the fraction of such frames.
 * **motion energy ratio**: mean joint speed (m/s) of the generated motions over that of the real ones, for the
@@ -64,6 +68,7 @@ __all__ = [
     "SKATE_SPEED",
     "SKATE_WINDOW_SECONDS",
     "BodyAngularSpeed",
+    "FootLift",
     "FootSkatingRatio",
     "GroundPenetration",
     "JointJerk",
@@ -72,6 +77,7 @@ __all__ = [
     "RootStep",
     "RootTravel",
     "body_angular_speeds",
+    "foot_lifts",
     "foot_skating",
     "ground_penetration",
     "joint_jerks",
@@ -261,6 +267,16 @@ def foot_skating(
     return skating.any(-1) & valid, valid
 
 
+def foot_lifts(heights: Tensor, frame_mask: Tensor | None = None) -> tuple[Tensor, Tensor]:
+    """``(lift (B, F) metres, valid (B, F))``: ``|left - right|`` of each foot's lower sole (of :func:`sole_heights`
+    ``(B, F, 4)``: left ankle, left toe, right ankle, right toe)."""
+    if heights.dim() != 3 or heights.shape[-1] != len(CONTACT_JOINTS):
+        raise ValueError(f"expected sole heights (B, F, {len(CONTACT_JOINTS)}), got {tuple(heights.shape)}")
+    mask = _frames(heights, frame_mask)
+    h = heights.double()
+    return (h[..., :2].amin(-1) - h[..., 2:].amin(-1)).abs(), mask
+
+
 def ground_penetration(
     heights: Tensor, frame_mask: Tensor | None = None, *, floor: float = 0.0
 ) -> tuple[Tensor, Tensor]:
@@ -387,6 +403,15 @@ class FootSkatingRatio(_FrameMean):
         heights = sole_heights(motion, joints)
         skating, valid = foot_skating(joints, heights, frame_mask, floor=self.floor, fps=self.fps)
         return skating.double(), valid
+
+
+class FootLift(_FrameMean):
+    """Mean height difference between the feet, cm (see :func:`foot_lifts`): ``compute() -> {"foot_lift", ...}``."""
+
+    key, scale = "foot_lift", _CM
+
+    def _values(self, motion, joints, frame_mask):
+        return foot_lifts(sole_heights(motion, joints), frame_mask)
 
 
 class GroundPenetration(Metric):
