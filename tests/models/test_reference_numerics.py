@@ -195,12 +195,36 @@ def _inputs(b: int, f: int, length: int, text_dim: int, seed: int = 0) -> dict[s
 
 
 CONFIGS = {
-    "tiny-test": {"num_layers": 2, "part_dim": 16, "ff_dim": 32, "num_heads": 2, "text_dim": 24, "max_frames": 32,
-                  "num_experts": 4},
-    "moe-every": {"num_layers": 2, "part_dim": 16, "ff_dim": 32, "num_heads": 1, "text_dim": 24, "max_frames": 32,
-                  "num_experts": 4, "moe_placement": "every", "static_graph_init": "random_softmax"},
-    "shared-ff": {"num_layers": 1, "part_dim": 8, "ff_dim": 16, "num_heads": 2, "text_dim": 24, "max_frames": 32,
-                  "part_ff": False, "moe_placement": "none"},
+    "tiny-test": {
+        "num_layers": 2,
+        "part_dim": 16,
+        "ff_dim": 32,
+        "num_heads": 2,
+        "text_dim": 24,
+        "max_frames": 32,
+        "num_experts": 4,
+    },
+    "moe-every": {
+        "num_layers": 2,
+        "part_dim": 16,
+        "ff_dim": 32,
+        "num_heads": 1,
+        "text_dim": 24,
+        "max_frames": 32,
+        "num_experts": 4,
+        "moe_placement": "every",
+        "static_graph_init": "random_softmax",
+    },
+    "shared-ff": {
+        "num_layers": 1,
+        "part_dim": 8,
+        "ff_dim": 16,
+        "num_heads": 2,
+        "text_dim": 24,
+        "max_frames": 32,
+        "part_ff": False,
+        "moe_placement": "none",
+    },
     "default-tiny": {},
 }
 
