@@ -192,3 +192,38 @@ def test_bad_shapes_give_clear_errors(make_config, inputs) -> None:
     assert model(inputs["x_t"], 5).shape == inputs["x_t"].shape  # a scalar step broadcasts
     long = MotionCraftBackbone(make_config(positional="sinusoidal"))
     assert long(torch.randn(1, 40, 322), 5).shape == (1, 40, 322)
+
+
+@pytest.mark.parametrize("placement", ["last", "every"])
+def test_large_no_grad_batches_run_in_chunks_with_the_same_result_and_aux_loss(
+    make_config, randomize, inputs, placement
+) -> None:
+    model = _model(make_config, randomize, moe_placement=placement)
+    gen = torch.Generator().manual_seed(5)
+    rows = 7  # two chunks of 3 rows and one of 1
+    batch = {k: torch.cat([v] * 4)[:rows] for k, v in inputs.items()}
+    batch["x_t"] = torch.randn(batch["x_t"].shape, generator=gen)
+    batch["text_mask"][3:] = False  # unconditional rows, as guidance stacks them
+    batch["frame_mask"] = torch.ones(rows, batch["x_t"].shape[1], dtype=torch.bool)
+    batch["frame_mask"][1, -4:] = False
+    shape = (rows, batch["x_t"].shape[1], 12, model.config.part_dim)
+    residuals = [torch.randn(shape, generator=gen)]
+    with torch.no_grad():
+        model.inference_rows = None
+        whole = model(**batch, block_residuals=residuals)
+        whole_aux = model.aux_loss
+        model.inference_rows = 3
+        chunked = model(**batch, block_residuals=residuals)
+        chunked_aux = model.aux_loss
+        calls = []
+        hook = model.decoder.register_forward_hook(lambda m, args, out: calls.append(out.shape[0]))
+        model(**batch, block_residuals=residuals)
+        hook.remove()
+    assert calls == [3, 3, 1]
+    torch.testing.assert_close(chunked, whole, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(chunked_aux, whole_aux, rtol=1e-6, atol=1e-6)
+    calls.clear()
+    hook = model.decoder.register_forward_hook(lambda m, args, out: calls.append(out.shape[0]))
+    model(**batch).sum()  # with gradients: one call
+    hook.remove()
+    assert calls == [rows]

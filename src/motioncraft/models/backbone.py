@@ -24,6 +24,12 @@ from motioncraft.motion.layout import FRAME_DIM, NUM_PARTS
 class MotionCraftBackbone(nn.Module):
     """Whole-body motion diffusion transformer on 12 body-part tokens (the stage-1 text-to-motion model)."""
 
+    #: Most batch rows one CPU forward pass without gradients runs at once; a larger batch is split into
+    #: calls of this many rows (same result: rows are independent). A 64-row guided batch of 196 frames
+    #: spills the caches and costs 1.8x more per row than 8-row calls (benchmarks/RESULTS.md, "Batching").
+    #: None = never split. Gradient passes and accelerators are never split.
+    inference_rows: int | None = 8
+
     def __init__(self, config: BackboneConfig | None = None):
         super().__init__()
         self.config = c = config or BackboneConfig()
@@ -109,6 +115,62 @@ class MotionCraftBackbone(nn.Module):
         ``block_residuals[i]`` ``(B, F, 12, D_b)`` is added to the input of block ``i`` (ControlNet-style);
         the sequence may be shorter than the number of blocks, and ``None`` entries are skipped.
         """
+        rows = self.inference_rows
+        if rows and x_t.dim() == 3 and x_t.shape[0] > rows and x_t.device.type == "cpu" and not torch.is_grad_enabled():
+            per_row = [text, text_mask, frame_mask, *(block_residuals or ())]
+            if isinstance(t, Tensor) and t.dim():
+                per_row.append(t)
+            # anything of another batch size goes the unsplit way, which names the mismatch
+            if all(v is None or v.shape[:1] == x_t.shape[:1] for v in per_row):
+                return self._forward_in_chunks(rows, x_t, t, text, text_mask, frame_mask, block_residuals)
+        return self._forward(x_t, t, text, text_mask, frame_mask, block_residuals)
+
+    def _forward_in_chunks(
+        self,
+        rows: int,
+        x_t: Tensor,
+        t: Tensor | float,
+        text: Tensor | None,
+        text_mask: Tensor | None,
+        frame_mask: Tensor | None,
+        block_residuals: Sequence[Tensor | None] | None,
+    ) -> Tensor:
+        """:meth:`forward` in calls of ``rows`` rows; the MoE routing (for ``aux_loss``) covers the whole batch."""
+        t = torch.as_tensor(t, device=x_t.device)
+        if t.dim() == 0:
+            t = t.expand(x_t.shape[0])
+        experts = [m for m in self.modules() if isinstance(m, MixtureOfExperts)]
+        routings: list[list[tuple[Tensor, Tensor, Tensor]]] = [[] for _ in experts]
+        outputs = []
+        for start in range(0, x_t.shape[0], rows):
+            part = slice(start, start + rows)
+            residuals = None if block_residuals is None else [None if r is None else r[part] for r in block_residuals]
+            outputs.append(
+                self._forward(
+                    x_t[part],
+                    t[part],
+                    None if text is None else text[part],
+                    None if text_mask is None else text_mask[part],
+                    None if frame_mask is None else frame_mask[part],
+                    residuals,
+                )
+            )
+            for moe, routing in zip(experts, routings, strict=True):
+                if moe.routing is not None:
+                    routing.append(moe.routing)
+        for moe, routing in zip(experts, routings, strict=True):
+            moe.routing = MixtureOfExperts.merge_routing(routing) if routing else None
+        return torch.cat(outputs)
+
+    def _forward(
+        self,
+        x_t: Tensor,
+        t: Tensor | float,
+        text: Tensor | None,
+        text_mask: Tensor | None,
+        frame_mask: Tensor | None,
+        block_residuals: Sequence[Tensor | None] | None,
+    ) -> Tensor:
         h, t_emb = self.embed(x_t, t)
         context = self.project_text(text, text_mask)
         if frame_mask is not None:

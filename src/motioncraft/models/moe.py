@@ -8,7 +8,7 @@ are sorted by expert and each expert runs one GEMM pair on its contiguous slice.
 The auxiliary loss is the Switch-Transformer balance loss ``E · Σ_e f_e · P_e`` over the real
 (unpadded) tokens, with ``f_e`` the share of the k·T assignments sent to expert ``e`` and ``P_e``
 its mean router probability; it is 1 for perfectly uniform routing. After each forward pass it is
-available as ``module.aux_loss``.
+available as ``module.aux_loss``, computed when read (sampling never reads it, so it costs nothing there).
 """
 
 from __future__ import annotations
@@ -36,13 +36,21 @@ class MixtureOfExperts(nn.Module):
             nn.init.uniform_(w, -bound, bound)
             nn.init.uniform_(b, -bound, bound)
         self.dropout = nn.Dropout(dropout)
-        self.aux_loss: Tensor = torch.zeros(())
+        #: the last forward pass's routing (router probabilities, chosen experts, real-token weights)
+        self.routing: tuple[Tensor, Tensor, Tensor] | None = None
 
     def __getstate__(self) -> dict:
-        # the last aux loss is a non-leaf tensor that deepcopy/pickle refuse: copies start without it
+        # the last routing holds non-leaf tensors that deepcopy/pickle refuse: copies start without it
         state = dict(super().__getstate__())
-        state["aux_loss"] = torch.zeros(())
+        state["routing"] = None
         return state
+
+    @property
+    def aux_loss(self) -> Tensor:
+        """The load-balancing loss of the last forward pass (zero before any)."""
+        if self.routing is None:
+            return torch.zeros(())
+        return self._balance_loss(*self.routing)
 
     def route(self, x: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """Router probabilities ``(T, E)``, chosen experts ``(T, k)`` and their mixing weights ``(T, k)``."""
@@ -68,17 +76,28 @@ class MixtureOfExperts(nn.Module):
                 outputs.append(torch.addmm(self.b2[e], hidden, self.w2[e]))
         mixed = torch.cat(outputs) * weights.reshape(-1, 1).index_select(0, order)
         out = flat.new_zeros(flat.shape).index_add_(0, token, mixed)
-        self.aux_loss = self._balance_loss(probs, experts, mask, shape[:-1])
+        self.routing = (probs, experts, self._valid_tokens(probs, mask, shape[:-1]))
         return out.view(shape)
 
-    def _balance_loss(self, probs: Tensor, experts: Tensor, mask: Tensor | None, token_shape: torch.Size) -> Tensor:
+    @staticmethod
+    def merge_routing(routings: list[tuple[Tensor, Tensor, Tensor]]) -> tuple[Tensor, Tensor, Tensor]:
+        """One routing for several forward passes over parts of a batch (their tokens concatenated)."""
+        return (
+            torch.cat([r[0] for r in routings]),
+            torch.cat([r[1] for r in routings]),
+            torch.cat([r[2] for r in routings]),
+        )
+
+    @staticmethod
+    def _valid_tokens(probs: Tensor, mask: Tensor | None, token_shape: torch.Size) -> Tensor:
         if mask is None:
-            valid = probs.new_ones(probs.shape[0])
-        else:
-            m = mask
-            while m.dim() < len(token_shape):
-                m = m.unsqueeze(-1)
-            valid = m.expand(token_shape).reshape(-1).to(probs.dtype)
+            return probs.new_ones(probs.shape[0])
+        m = mask
+        while m.dim() < len(token_shape):
+            m = m.unsqueeze(-1)
+        return m.expand(token_shape).reshape(-1).to(probs.dtype)
+
+    def _balance_loss(self, probs: Tensor, experts: Tensor, valid: Tensor) -> Tensor:
         total = valid.sum().clamp_min(1.0)
         chosen = F.one_hot(experts, self.num_experts).to(probs.dtype).sum(dim=1)  # (T, E)
         share = (chosen * valid[:, None]).sum(0) / (total * self.top_k)
