@@ -1,16 +1,20 @@
-"""Backbone benchmark: MotionCraft-Tiny vs an MDM-sized plain transformer, fp32 eager on the CPU.
+"""Backbone benchmark: MotionCraft-Tiny vs an MDM-shaped plain transformer, fp32 eager on the CPU.
 
-    python benchmarks/bench_backbone.py [--quick] [--threads N] [--compile] [--bf16]
+    python benchmarks/bench_backbone.py [--quick] [--threads 1,2] [--batches 1,8,32] [--repeats N]
+                                        [--train] [--compile] [--bf16] [--sampling]
 
-Measures, for a 196-frame clip and 77 text tokens (both models get the same 77 token states):
-  * one GUIDED denoising step (conditional + unconditional rows batched as 2) of each model;
-  * analytic FLOPs of both (formulas in ``tiny_flops`` / ``mdm_flops``; checked against
-    ``torch.utils.flop_counter``) and the achieved FLOP/s as a fraction of a measured fp32 GEMM peak;
-  * training samples/s at batch 32 (forward + backward + Adam step, x0 MSE loss);
-  * the per-sample cost of a guided step at batch 32 vs batch 1;
-  * guided DDIM-50 vs DDPM-1000 sampling time for one clip (``--quick``: 100 DDPM steps, scaled);
-  * optionally ``torch.compile`` and bf16 autocast gains.
-Timings interleave the two models and report the minimum over repeats (the machine may be shared).
+Measures, for a 196-frame clip and 77 text tokens, at each thread count of ``--threads``:
+  * one GUIDED denoising step (conditional + unconditional rows batched as 2) of Tiny and of the
+    MDM-shaped baseline as MDM runs it (1 condition token + 196 frames: the main row), with the
+    274-token variant (77 text tokens in the sequence) as a labelled second row;
+  * a large fp32 GEMM in the same process (the peak), analytic FLOPs of each model (``tiny_flops`` /
+    ``mdm_flops``, checked against ``torch.utils.flop_counter``), achieved GFLOP/s and % of peak;
+  * the per-sample cost of Tiny's guided step at each batch of ``--batches`` (and batch 32 unsplit,
+    ``inference_rows=None``, to show what the backbone's row chunking saves);
+  * optionally (at the first thread count): training samples/s at batch 32 of both models
+    (``--train``; benchmarks/bench_train.py measures the real training step), ``torch.compile``
+    and bf16 autocast gains, guided DDIM-50 vs DDPM-1000 for one clip (``--sampling``).
+All timings interleave the models, repeat, and report medians (best beside); the machine may be shared.
 """
 
 from __future__ import annotations
@@ -36,15 +40,28 @@ TEXT_DIM = 512
 
 
 # -- the baseline -------------------------------------------------------------------------------
-class MDMSized(nn.Module):
-    """A plain transformer encoder the size of MDM: 8 layers, width 512, 4 heads, FF 1024, GELU.
+class MDMShaped(nn.Module):
+    """A plain transformer encoder shaped like MDM: 8 layers, width 512, 4 heads, FF 1024, GELU.
 
-    Sequence = [timestep token ; 77 projected text tokens ; 196 frame tokens] (274 tokens).
+    As MDM runs (``text_tokens=False``, the main baseline): sequence = [one condition token ; 196 frame
+    tokens] (197 tokens), the condition token = timestep embedding + a projection of the sentence's
+    text state (zero for an unconditional row). ``text_tokens=True`` is the heavier variant that puts
+    the 77 projected text tokens into the sequence (274 tokens, padding masked); it is reported as a
+    labelled second row only. ``nn.TransformerEncoder`` with ``batch_first`` runs its fused inference
+    fast path in eval mode.
     """
 
-    def __init__(self, width: int = 512, ff: int = 1024, layers: int = 8, heads: int = 4, text_dim: int = TEXT_DIM):
+    def __init__(
+        self,
+        width: int = 512,
+        ff: int = 1024,
+        layers: int = 8,
+        heads: int = 4,
+        text_dim: int = TEXT_DIM,
+        text_tokens: bool = False,
+    ):
         super().__init__()
-        self.width = width
+        self.width, self.text_tokens = width, text_tokens
         self.frame_in = nn.Linear(FRAME_DIM, width)
         self.text_in = nn.Linear(text_dim, width)
         self.time_mlp = nn.Sequential(nn.Linear(width, width), nn.SiLU(), nn.Linear(width, width))
@@ -56,6 +73,11 @@ class MDMSized(nn.Module):
     def forward(self, x_t: Tensor, t: Tensor, text: Tensor, text_mask: Tensor) -> Tensor:
         b, f, _ = x_t.shape
         t_tok = self.time_mlp(sinusoidal_embedding(t, self.width))[:, None]
+        if not self.text_tokens:
+            # MDM: one token = timestep + sentence embedding (CLIP's pooled state; here the first token's)
+            sentence = self.text_in(text[:, 0]) * text_mask.any(dim=1, keepdim=True).to(text.dtype)
+            h = torch.cat([t_tok + sentence[:, None], self.frame_in(x_t)], dim=1)
+            return self.frame_out(self.encoder(h + self.pos[: h.shape[1]])[:, -f:])
         h = torch.cat([t_tok, self.text_in(text), self.frame_in(x_t)], dim=1)
         h = h + self.pos[: h.shape[1]]
         pad = torch.cat([text_mask.new_zeros(b, 1), ~text_mask, text_mask.new_zeros(b, f)], dim=1)
@@ -98,15 +120,20 @@ def tiny_flops(c: BackboneConfig, batch: int, frames: int = FRAMES, text: int = 
     return {"dense": dense, "attention": attention, "total": dense + attention}
 
 
-def mdm_flops(m: MDMSized, batch: int, frames: int = FRAMES, text: int = TEXT_TOKENS) -> dict[str, int]:
-    """S = 1 + L + F tokens of width d: per layer 8·S·d² (qkv, out) + 4·S·d·FF dense and 4·S²·d attention,
-    plus the input/output linears 4·F·322·d + 2·L·512·d and the timestep MLP 4·d²."""
+def mdm_flops(m: MDMShaped, batch: int, frames: int = FRAMES, text: int = TEXT_TOKENS) -> dict[str, int]:
+    """S tokens of width d (S = 1 + F, or 1 + L + F with the text tokens in the sequence): per layer
+    8·S·d² (qkv, out) + 4·S·d·FF dense and 4·S²·d attention, plus the input/output linears 4·F·322·d,
+    the text projection (2·512·d for the one sentence state, 2·L·512·d for L tokens) and the timestep MLP 4·d²."""
     d = m.width
     ff = m.encoder.layers[0].linear1.out_features
     layers = len(m.encoder.layers)
-    s = 1 + text + frames
+    projected = text if m.text_tokens else 1
+    s = 1 + frames + (text if m.text_tokens else 0)
     dense = batch * (
-        layers * (8 * s * d * d + 4 * s * d * ff) + 4 * frames * FRAME_DIM * d + 2 * text * TEXT_DIM * d + 4 * d * d
+        layers * (8 * s * d * d + 4 * s * d * ff)
+        + 4 * frames * FRAME_DIM * d
+        + 2 * projected * TEXT_DIM * d
+        + 4 * d * d
     )
     attention = batch * layers * 4 * s * s * d
     return {"dense": dense, "attention": attention, "total": dense + attention}
@@ -247,112 +274,158 @@ def _ddpm_prefix(diffusion, guided, shape, steps: int) -> None:
 
 
 # -- main -----------------------------------------------------------------------------------------
+def _ints(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+    if not values or min(values) < 0:
+        raise argparse.ArgumentTypeError(f"expected comma-separated non-negative integers, got {text!r}")
+    return values
+
+
+def guided_step_table(tiny, models: dict[str, tuple[str, nn.Module]], repeats: int, quick: bool) -> dict:
+    """Interleaved guided steps of every model and the GEMM peak, printed as one table."""
+    gen = torch.Generator().manual_seed(0)
+    x, t, text, mask = guided_inputs(1, gen)
+    m_mask = mdm_mask(mask)
+    n = 1024 if quick else 2048
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    fns: dict[str, Callable[[], object]] = {"gemm": lambda: torch.mm(a, b), "tiny": lambda: tiny(x, t, text, mask)}
+    for key, (_, model) in models.items():
+        fns[key] = lambda model=model: model(x, t, text, m_mask)
+    with torch.inference_mode():
+        times = interleaved(fns, repeats, warmup=2)
+    peak = 2 * n**3 / times["gemm"].median
+    flops = {"tiny": tiny_flops(tiny.config, 2), **{k: mdm_flops(m, 2) for k, (_, m) in models.items()}}
+    print(f"fp32 GEMM peak (torch.mm {n}^3, median of {repeats}): {peak / 1e9:.1f} GFLOP/s")
+    print("  guided step (1 sample = 2 rows)         median ms   best  cpu ms   GFLOP   GFLOP/s  % peak")
+    labels = {"tiny": "MotionCraft-Tiny", **{k: label for k, (label, _) in models.items()}}
+    for key, label in labels.items():
+        tm, fl = times[key], flops[key]
+        rate = fl["total"] / tm.median
+        print(
+            f"  {label:<38} {tm.median * 1e3:8.1f} {tm.best * 1e3:7.1f} {tm.best_cpu * 1e3:7.1f} "
+            f"{fl['total'] / 1e9:7.2f} {rate / 1e9:8.1f} {100 * rate / peak:6.1f}%"
+        )
+    for key, label in labels.items():
+        if key != "tiny":
+            print(
+                f"  Tiny / {label}: {times['tiny'].median / times[key].median:.2f} (median wall), "
+                f"{times['tiny'].best_cpu / times[key].best_cpu:.2f} (best CPU time); "
+                f"FLOPs ratio {flops['tiny']['total'] / flops[key]['total']:.2f}"
+            )
+    return {"times": times, "peak": peak}
+
+
+def batch_table(tiny: MotionCraftBackbone, batches: list[int], repeats: int, unsplit: bool) -> None:
+    """Per-sample guided-step cost of Tiny at each batch size (2·batch rows per call), interleaved."""
+    gen = torch.Generator().manual_seed(1)
+    fns: dict[str, Callable[[], object]] = {}
+    for batch in batches:
+        inputs = guided_inputs(batch, gen)
+        fns[f"batch {batch}"] = lambda inputs=inputs: tiny(*inputs)
+    if unsplit and 32 in batches:
+        inputs32 = guided_inputs(32, gen)
+
+        def whole() -> None:
+            rows, tiny.inference_rows = tiny.inference_rows, None
+            try:
+                tiny(*inputs32)
+            finally:
+                tiny.inference_rows = rows
+
+        fns["batch 32, unsplit"] = whole
+    with torch.inference_mode():
+        times = interleaved(fns, repeats, warmup=1)
+    base = times[f"batch {batches[0]}"].median / batches[0]
+    print(f"  per-sample guided step (inference_rows={tiny.inference_rows})   median ms  vs batch {batches[0]}")
+    for name, tm in times.items():
+        batch = int(name.split()[1].rstrip(","))
+        per = tm.median / batch
+        print(f"  {name:<28} {per * 1e3:8.1f}   {per / base:5.2f}x")
+
+
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer repeats, Tiny-only training at batch 8 (< 60 s)")
-    ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads (default 1; 0 = torch's default)")
+    ap = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__
+    )
+    ap.add_argument("--quick", action="store_true", help="few repeats, a 1024^3 GEMM, batches 1 and 8 only")
+    ap.add_argument(
+        "--threads",
+        type=_ints,
+        default=[1, 2],
+        help="comma-separated torch intra-op thread counts (0 = torch's default)",
+    )
+    ap.add_argument("--batches", type=_ints, default=None, help="guided batch sizes for the per-sample table (1,8,32)")
+    ap.add_argument("--repeats", type=int, default=None, help="interleaved repeats (default 7, --quick 3)")
+    ap.add_argument("--no-unsplit", action="store_true", help="skip the batch-32 row without row chunking")
     ap.add_argument("--no-malloc-tuning", action="store_true", help="keep glibc's default malloc thresholds")
+    ap.add_argument("--train", action="store_true", help="also time training steps of both models at batch 32")
     ap.add_argument("--compile", action="store_true", help="also time torch.compile(Tiny)")
     ap.add_argument("--bf16", action="store_true", help="also time bf16 autocast")
+    ap.add_argument("--sampling", action="store_true", help="also time guided DDIM-50 vs DDPM-1000 for one clip")
     args = ap.parse_args(argv)
     tuned = False if args.no_malloc_tuning else tune_malloc()
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    repeats = 4 if args.quick else 10
+    repeats = args.repeats or (3 if args.quick else 7)
+    batches = args.batches or ([1, 8] if args.quick else [1, 8, 32])
     gen = torch.Generator().manual_seed(0)
     torch.manual_seed(0)
 
     config = BackboneConfig.named("tiny")
     tiny = MotionCraftBackbone(config).eval()
-    mdm = MDMSized().eval()
+    models = {
+        "mdm": ("MDM-shaped, 1 cond + 196 frames", MDMShaped().eval()),
+        "mdm274": ("(MDM-shaped, 77 text + 196 frames)", MDMShaped(text_tokens=True).eval()),
+    }
+    mdm = models["mdm"][1]
+    print(f"torch {torch.__version__}, fp32 eager, malloc tuning {'on' if tuned else 'off'}")
     print(
-        f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), fp32 eager, malloc tuning {'on' if tuned else 'off'}"
-    )
-    print(
-        f"clip: {FRAMES} frames; text: {TEXT_TOKENS} token states of width {TEXT_DIM} for both models "
+        f"clip: {FRAMES} frames; text: {TEXT_TOKENS} token states of width {TEXT_DIM} "
         "(conditional row: all real; unconditional row: all masked)"
     )
     print(
-        f"parameters: Tiny backbone {count_parameters(tiny) / 1e6:.2f}M, MDM-sized {count_parameters(mdm) / 1e6:.2f}M"
+        f"parameters: Tiny backbone {count_parameters(tiny) / 1e6:.2f}M, MDM-shaped {count_parameters(mdm) / 1e6:.2f}M"
     )
-
     x, t, text, mask = guided_inputs(1, gen)
-    m_mask = mdm_mask(mask)
-    n = 1024 if args.quick else 2048
-    a, b = torch.randn(n, n), torch.randn(n, n)
-    with torch.inference_mode():
-        times = interleaved(
-            {
-                "gemm": lambda: torch.mm(a, b),
-                "tiny": lambda: tiny(x, t, text, mask),
-                "mdm": lambda: mdm(x, t, text, m_mask),
-            },
-            repeats,
-            warmup=2,
-        )
-    peak = 2 * n**3 / times["gemm"].best
-    peak_cpu = 2 * n**3 / times["gemm"].best_cpu
-    flops = {"tiny": tiny_flops(config, 2), "mdm": mdm_flops(mdm, 2)}
     with torch.no_grad():
-        mdm.train()  # the eval fast path is one fused op the FLOP counter cannot see
-        counted = {
-            "tiny": counted_flops(lambda: tiny(x, t, text, mask)),
-            "mdm": counted_flops(lambda: mdm(x, t, text, m_mask)),
-        }
-        mdm.eval()
+        counted = {"tiny": counted_flops(lambda: tiny(x, t, text, mask))}
+        for key, (_, model) in models.items():
+            model.train()  # the eval fast path is one fused op the FLOP counter cannot see
+            counted[key] = counted_flops(lambda model=model: model(x, t, text, mdm_mask(mask)))
+            model.eval()
+    analytic = {"tiny": tiny_flops(config, 2), **{k: mdm_flops(m, 2) for k, (_, m) in models.items()}}
     print(
-        f"fp32 GEMM peak (torch.mm {n}^3, best of {repeats}): {peak / 1e9:.1f} GFLOP/s wall, {peak_cpu / 1e9:.1f} by CPU time"
-    )
-    print(
-        "\nguided step (1 sample = 2 rows)  best ms  median  cpu ms   GFLOP total (dense counted/analytic)  "
-        "GFLOP/s  % peak"
-    )
-    for name, label in (("tiny", "MotionCraft-Tiny"), ("mdm", "MDM-sized transformer")):
-        tm, fl = times[name], flops[name]
-        rate = fl["total"] / tm.best
-        print(
-            f"  {label:<28} {tm.best * 1e3:8.1f} {tm.median * 1e3:7.1f} {tm.best_cpu * 1e3:7.1f}   "
-            f"{fl['total'] / 1e9:6.2f} ({counted[name] / 1e9:.2f}/{fl['dense'] / 1e9:.2f})"
-            f"                {rate / 1e9:7.1f} {100 * rate / peak:6.1f}%"
-        )
-    print(
-        f"  Tiny / MDM time: {times['tiny'].best / times['mdm'].best:.2f} wall, "
-        f"{times['tiny'].best_cpu / times['mdm'].best_cpu:.2f} CPU (target <= 0.50); "
-        f"FLOPs ratio {flops['tiny']['total'] / flops['mdm']['total']:.2f}; "
-        f"Tiny at {100 * flops['tiny']['total'] / times['tiny'].best_cpu / peak_cpu:.0f}% of peak by CPU time (target >= 50%)"
+        "FLOPs per guided step, counted by torch.utils.flop_counter / analytic (GFLOP): "
+        + ", ".join(f"{k} {counted[k] / 1e9:.2f}/{analytic[k]['total'] / 1e9:.2f}" for k in counted)
+        + " (the counter misses the CPU flash-attention kernel)"
     )
 
-    # per-sample cost at batch 32 vs batch 1
-    xb, tb, textb, maskb = guided_inputs(32, gen)
-    chunk = 2  # samples per call when the batch is split (4 rows: activations stay in cache)
+    for threads in args.threads:
+        if threads:
+            torch.set_num_threads(threads)
+        print(f"\n== {torch.get_num_threads()} thread(s) ==")
+        guided_step_table(tiny, models, repeats, args.quick)
+        batch_table(tiny, batches, max(2, repeats // 2), unsplit=not args.no_unsplit and not args.quick)
+    if args.threads[0]:
+        torch.set_num_threads(args.threads[0])
 
-    def chunked() -> None:
-        for i in range(0, 32, chunk):
-            rows = torch.cat([torch.arange(i, i + chunk), torch.arange(32 + i, 32 + i + chunk)])
-            tiny(xb[rows], tb[rows], textb[rows], maskb[rows])
-
-    with torch.inference_mode():
-        big = interleaved({"whole": lambda: tiny(xb, tb, textb, maskb), "chunked": chunked}, 1 if args.quick else 2)
-    rate32 = tiny_flops(config, 64)["total"] / big["whole"].best
-    print(
-        f"\nguided step per sample: batch 1 {times['tiny'].best * 1e3:.1f} ms; batch 32 in one call "
-        f"{big['whole'].best / 32 * 1e3:.1f} ms ({rate32 / 1e9:.1f} GFLOP/s, {100 * rate32 / peak:.0f}% of peak: "
-        f"activations spill the caches); batch 32 as {32 // chunk} calls of {chunk} {big['chunked'].best / 32 * 1e3:.1f} ms"
-    )
-
-    # training
-    train_batch = 8 if args.quick else 32
-    tiny.train()
-    train = {"tiny": train_step_fn(tiny, train_batch, gen, mdm=False)}
-    if not args.quick:
+    if args.train:
+        train_batch = 8 if args.quick else 32
+        tiny.train()
         mdm.train()
-        train["mdm"] = train_step_fn(mdm, train_batch, gen, mdm=True)
-    tt = interleaved(train, 1 if args.quick else 2)
-    print(f"\ntraining, batch {train_batch} (forward + backward + Adam, x0 MSE loss)")
-    for name, tm in tt.items():
-        print(f"  {name:<5} {tm.best:6.2f} s/step  {train_batch / tm.best:6.1f} samples/s")
-    tiny.eval()
-    mdm.eval()
+        train = {
+            "tiny": train_step_fn(tiny, train_batch, gen, mdm=False),
+            "mdm": train_step_fn(mdm, train_batch, gen, mdm=True),
+        }
+        tt = interleaved(train, 2)
+        print(
+            f"\ntraining, batch {train_batch} (forward + backward + Adam, x0 MSE loss), {torch.get_num_threads()} thread(s)"
+        )
+        for name, tm in tt.items():
+            print(f"  {name:<5} {tm.median:6.2f} s/step  {train_batch / tm.median:6.1f} samples/s")
+        tiny.eval()
+        mdm.eval()
 
     if args.compile:
         compiled = torch.compile(tiny)
@@ -362,8 +435,8 @@ def main(argv: list[str] | None = None) -> None:
             warm = time.perf_counter() - start
             ct = interleaved({"c": lambda: compiled(x, t, text, mask), "e": lambda: tiny(x, t, text, mask)}, repeats)
         print(
-            f"\ntorch.compile (first call {warm:.0f} s): {ct['c'].best * 1e3:.1f} ms vs eager {ct['e'].best * 1e3:.1f} ms "
-            f"({ct['e'].best / ct['c'].best:.2f}x)"
+            f"\ntorch.compile (first call {warm:.0f} s): {ct['c'].median * 1e3:.1f} ms vs eager {ct['e'].median * 1e3:.1f} ms "
+            f"({ct['e'].median / ct['c'].median:.2f}x)"
         )
     if args.bf16:
 
@@ -374,11 +447,11 @@ def main(argv: list[str] | None = None) -> None:
         with torch.inference_mode():
             bt = interleaved({"bf16": bf16, "fp32": lambda: tiny(x, t, text, mask)}, repeats)
         print(
-            f"\nbf16 autocast: {bt['bf16'].best * 1e3:.1f} ms vs fp32 {bt['fp32'].best * 1e3:.1f} ms "
-            f"({bt['fp32'].best / bt['bf16'].best:.2f}x)"
+            f"\nbf16 autocast: {bt['bf16'].median * 1e3:.1f} ms vs fp32 {bt['fp32'].median * 1e3:.1f} ms "
+            f"({bt['fp32'].median / bt['bf16'].median:.2f}x)"
         )
-
-    print("\n" + sampler_timing(tiny, gen, ddpm_steps=100 if args.quick else 1000))
+    if args.sampling:
+        print("\n" + sampler_timing(tiny, gen, ddpm_steps=100 if args.quick else 1000))
 
 
 if __name__ == "__main__":
