@@ -297,16 +297,20 @@ def guided_step_table(tiny, models: dict[str, tuple[str, nn.Module]], repeats: i
     with torch.inference_mode():
         times = interleaved(fns, repeats, warmup=2)
     peak = 2 * n**3 / times["gemm"].median
+    peak_cpu = 2 * n**3 / times["gemm"].best_cpu
     flops = {"tiny": tiny_flops(tiny.config, 2), **{k: mdm_flops(m, 2) for k, (_, m) in models.items()}}
-    print(f"fp32 GEMM peak (torch.mm {n}^3, median of {repeats}): {peak / 1e9:.1f} GFLOP/s")
-    print("  guided step (1 sample = 2 rows)         median ms   best  cpu ms   GFLOP   GFLOP/s  % peak")
+    print(
+        f"fp32 GEMM peak (torch.mm {n}^3, {repeats} repeats): {peak / 1e9:.1f} GFLOP/s by median wall time, "
+        f"{peak_cpu / 1e9:.1f} by best CPU time"
+    )
+    print("  guided step (1 sample = 2 rows)         median ms   best  cpu ms   GFLOP   GFLOP/s  % peak  (by CPU time)")
     labels = {"tiny": "MotionCraft-Tiny", **{k: label for k, (label, _) in models.items()}}
     for key, label in labels.items():
         tm, fl = times[key], flops[key]
-        rate = fl["total"] / tm.median
+        rate, rate_cpu = fl["total"] / tm.median, fl["total"] / tm.best_cpu
         print(
             f"  {label:<38} {tm.median * 1e3:8.1f} {tm.best * 1e3:7.1f} {tm.best_cpu * 1e3:7.1f} "
-            f"{fl['total'] / 1e9:7.2f} {rate / 1e9:8.1f} {100 * rate / peak:6.1f}%"
+            f"{fl['total'] / 1e9:7.2f} {rate / 1e9:8.1f} {100 * rate / peak:6.1f}%  ({100 * rate_cpu / peak_cpu:.1f}%)"
         )
     for key, label in labels.items():
         if key != "tiny":
