@@ -10,8 +10,9 @@ batch, without the Lightning loop. The batch is synthetic (random normalised mot
 10 % condition dropout as in training). Modes: ``fp32``; ``bf16`` (``torch.autocast`` bf16 around the loss);
 ``compile`` (``torch.compile`` of the backbone; the first steps compile, slow on a CPU, so add it only when
 you can wait). Each (size, mode) runs in its own subprocess, so peak memory is that run's alone: on a GPU
-``torch.cuda.max_memory_allocated``, on the CPU the growth of the process's peak resident set
-(``ru_maxrss``) over the step loop, which includes the allocator's cache.
+``torch.cuda.max_memory_allocated`` over the steps, on the CPU the process's peak resident set
+(``ru_maxrss``) minus its peak before the first step (model, optimiser and batch built), i.e. activations,
+gradients, Adam state and the allocator's cache.
 """
 
 from __future__ import annotations
@@ -60,13 +61,13 @@ def run_one(size: str, mode: str, batch: int, frames: int, steps: int, device: s
         if device == "cuda":
             torch.cuda.synchronize()
 
+    if device == "cuda":
+        torch.cuda.reset_peak_memory_stats()
+    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     start = time.perf_counter()
     step()
     sync()
     first = time.perf_counter() - start
-    if device == "cuda":
-        torch.cuda.reset_peak_memory_stats()
-    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     start = time.perf_counter()
     for _ in range(steps):
         step()
@@ -74,7 +75,7 @@ def run_one(size: str, mode: str, batch: int, frames: int, steps: int, device: s
     elapsed = time.perf_counter() - start
     if device == "cuda":
         peak_mb = torch.cuda.max_memory_allocated() / 2**20
-    else:  # ru_maxrss is in KiB on Linux; the warm-up step already grew the heap once
+    else:  # ru_maxrss is in KiB on Linux
         peak_mb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss_before) / 1024
     return {
         "samples_per_s": batch * steps / elapsed,
