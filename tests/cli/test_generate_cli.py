@@ -425,3 +425,18 @@ def test_a_timeline_prompt_without_frames_is_one_error(tiny_model, tmp_path):
             ]
         )
     assert not (tmp_path / "o").exists()
+
+
+def test_cleanup_feet_flag_is_applied_and_recorded(tiny_model, tmp_path):
+    base = ["--model", str(tiny_model), "--text", "a person walks", "--seconds", "1", "--steps", "1", "--no-progress"]
+    base += ["--npz-convention", "mc"]
+    assert main([*base, "--out", str(tmp_path / "raw")]) == 0
+    assert main([*base, "--cleanup", "feet", "--out", str(tmp_path / "clean")]) == 0
+    records = [json.loads((tmp_path / name / "motion.json").read_text()) for name in ("raw", "clean")]
+    assert [r["cleanup"] for r in records] == [None, "feet"]
+    from motioncraft import cleanup_feet
+
+    raw, clean = (Motion.load(tmp_path / name / "motion.npz") for name in ("raw", "clean"))
+    assert np.allclose(clean.data.numpy(), cleanup_feet(raw).data.numpy(), atol=1e-5)
+    with pytest.raises(SystemExit):
+        main([*base, "--cleanup", "hands", "--out", str(tmp_path / "bad")])

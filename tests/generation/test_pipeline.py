@@ -141,3 +141,14 @@ def test_batched_prompts_keep_their_own_lengths(pipe):
     assert [m.num_frames for m in motions] == [30, 45]
     alone = pipe.generate_batch(["a person bows"], seconds=[1.5], seed=0, steps=STEPS)[0]
     assert alone.num_frames == 45
+
+
+def test_cleanup_feet_post_processes_the_sampled_motion(pipe):
+    raw = pipe.generate("a person walks", seconds=1.0, seed=1, steps=STEPS)
+    clean = pipe.generate("a person walks", seconds=1.0, seed=1, steps=STEPS, cleanup="feet")
+    assert torch.equal(clean.data, motioncraft.cleanup_feet(raw).data)
+    assert clean.meta["cleanup"] == "feet" and "cleanup" not in raw.meta
+    [batched] = pipe.generate_batch(["a person walks"], seconds=1.0, seed=1, steps=STEPS, cleanup="feet")
+    assert batched.meta["cleanup"] == "feet"
+    with pytest.raises(ConfigError, match="unknown cleanup 'hands'; choose from feet"):
+        pipe.generate("a person walks", seconds=1.0, steps=STEPS, cleanup="hands")

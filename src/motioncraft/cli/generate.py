@@ -103,6 +103,12 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["fp32", "bf16"],
         help="bf16: bfloat16 autocast (faster on GPUs / CPUs with bf16 units; default fp32)",
     )
+    p.add_argument(
+        "--cleanup",
+        default=None,
+        choices=["feet"],
+        help="post-process the motion: feet = remove foot sliding (toes pinned during contacts by leg IK)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -170,6 +176,7 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
                 guidance_form=args.guidance_form,
                 precision=args.precision,
                 progress=progress,
+                cleanup=args.cleanup,
             )
             named = [(f"{i:03d}_{_slug(p)}", m) for i, (p, m) in enumerate(zip(prompts, motions, strict=True))]
         else:
@@ -188,6 +195,7 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
                 scales=scales or None,
                 precision=args.precision,
                 progress=progress,
+                cleanup=args.cleanup,
             )
             named = [(args.name, motion)]
 
@@ -287,6 +295,7 @@ def _sidecar(
         "guidance": parse_pairs(args.guidance, "--guidance"),
         "guidance_form": args.guidance_form,
         "scales": parse_pairs(args.scale, "--scale"),
+        "cleanup": args.cleanup,
         "files": written,
         "inputs": provenance.get("conditions", {}),
         "timeline": provenance.get("timeline", []),

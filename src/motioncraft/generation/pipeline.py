@@ -160,6 +160,7 @@ class MotionCraft:
         overlap: int | None = None,
         precision: str = "fp32",
         progress: Progress | None = None,
+        cleanup: str | None = None,
     ) -> Motion:
         """One motion from any mix of text (or a prompt timeline), speech, music and other modalities.
 
@@ -176,7 +177,10 @@ class MotionCraft:
         the end) is a :class:`ConfigError`.
         ``precision="bf16"`` runs the denoiser under bfloat16 autocast (faster on GPUs and CPUs with bf16
         units; slower on CPUs without them).
+        ``cleanup="feet"`` post-processes the sampled motion with :func:`motioncraft.cleanup_feet` (foot sliding
+        removed by leg IK; recorded as ``meta["cleanup"]``).
         """
+        _check_cleanup(cleanup)
         texts: list[str | None] = [text] if isinstance(text, str) or text is None else list(text)
         given: dict[str, AudioInput | Condition | None] = {"speech": speech, "music": music}
         for name, value in (conditions or {}).items():
@@ -203,9 +207,10 @@ class MotionCraft:
             precision=precision,
             progress=progress,
         )[0]
-        return self._to_motion(
+        motion = self._to_motion(
             x, segments, conditions, seed=seed, steps=steps, sampler=sampler, precision=precision, guidance_form=form
         )
+        return _cleaned(motion, cleanup)
 
     def generate_batch(
         self,
@@ -221,8 +226,13 @@ class MotionCraft:
         overlap: int | None = None,
         precision: str = "fp32",
         progress: Progress | None = None,
+        cleanup: str | None = None,
     ) -> list[Motion]:
-        """Many text prompts in one batched run (padded to the longest; each keeps its own length)."""
+        """Many text prompts in one batched run (padded to the longest; each keeps its own length).
+
+        ``cleanup`` as in :meth:`generate`, applied to each motion.
+        """
+        _check_cleanup(cleanup)
         if not prompts:
             raise ConfigError("no prompts to generate")
         lengths = [float(seconds)] * len(prompts) if isinstance(seconds, int | float) else [float(s) for s in seconds]
@@ -247,8 +257,11 @@ class MotionCraft:
             progress=progress,
         )
         return [
-            self._to_motion(
-                x, tl, {}, seed=seed, steps=steps, sampler=sampler, precision=precision, index=i, guidance_form=form
+            _cleaned(
+                self._to_motion(
+                    x, tl, {}, seed=seed, steps=steps, sampler=sampler, precision=precision, index=i, guidance_form=form
+                ),
+                cleanup,
             )
             for i, (x, tl) in enumerate(zip(xs, timelines, strict=True))
         ]
@@ -491,6 +504,22 @@ class MotionCraft:
         }
         motion = Motion(data=data.contiguous(), fps=FPS, present=self.model.present.cpu().clone(), meta=meta)
         return motion.neutralized()  # never-present values: the neutral raw value, whatever the statistics
+
+
+def _check_cleanup(cleanup: str | None) -> None:
+    from motioncraft.motion.cleanup import CLEANUPS
+
+    if cleanup is not None and cleanup not in CLEANUPS:
+        raise ConfigError(f"unknown cleanup {cleanup!r}; choose from {', '.join(CLEANUPS)}")
+
+
+def _cleaned(motion: Motion, cleanup: str | None) -> Motion:
+    """``motion`` post-processed by ``cleanup`` (None: as sampled)."""
+    if cleanup is None:
+        return motion
+    from motioncraft.motion.cleanup import cleanup_feet
+
+    return cleanup_feet(motion)
 
 
 def _default_device() -> torch.device:

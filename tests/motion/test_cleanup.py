@@ -1,0 +1,128 @@
+"""Foot-contact cleanup: sliding removed by leg IK, everything else left alone."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+import motioncraft
+from motioncraft.evaluation.metrics.sanity import foot_skating, sole_heights
+from motioncraft.motion import Motion
+from motioncraft.motion.cleanup import LEG_JOINTS, cleanup_feet, cleanup_feet_data, toe_contacts
+from motioncraft.motion.layout import SLICES, joint_dims
+from motioncraft.skeleton import JOINT_INDEX, joint_positions
+
+FRAMES = 90
+_OTHER = [j for j in range(55) if j not in LEG_JOINTS]
+_LEG_DIMS = [
+    d
+    for side in ("left", "right")
+    for n in ("hip", "knee", "ankle", "foot")
+    for d in range(joint_dims(JOINT_INDEX[f"{side}_{n}"]).start, joint_dims(JOINT_INDEX[f"{side}_{n}"]).stop)
+]
+
+
+def _set(data: torch.Tensor, joint: str, x: float | torch.Tensor, frames=slice(None)) -> None:
+    data[frames, joint_dims(JOINT_INDEX[joint]).start] = x
+
+
+def _sliding_walk(lift: bool = True) -> torch.Tensor:
+    """Knees a little bent, soles on y = 0, the body swaying 4 cm back and forth at 4 Hz (up to 1 m/s): both planted
+    feet slide; with ``lift`` the left leg swings up between frames 40 and 60 (a step)."""
+    data = torch.zeros(FRAMES, 322)
+    for side in ("left", "right"):
+        _set(data, f"{side}_hip", -0.25)
+        _set(data, f"{side}_knee", 0.5)
+        _set(data, f"{side}_ankle", -0.25)
+    if lift:
+        phase = torch.sin(torch.linspace(0, math.pi, 20))
+        _set(data, "left_hip", -0.25 - 0.8 * phase, slice(40, 60))
+        _set(data, "left_knee", 0.5 + 1.2 * phase, slice(40, 60))
+    t = torch.arange(FRAMES) / 30.0
+    data[:, SLICES["trans"].start + 2] = 0.04 * torch.sin(2 * math.pi * 4.0 * t)
+    joints = joint_positions(data.double())
+    heights = sole_heights(data.double()[None], joints[None])[0]
+    data[:, SLICES["trans"].start + 1] -= float(heights[:, [1, 3]].min())  # the lowest sole on the floor
+    return data
+
+
+def _skating(data: torch.Tensor) -> float:
+    motion = data.double()[None]
+    joints = joint_positions(motion)
+    skating, valid = foot_skating(joints, sole_heights(motion, joints))
+    return float(skating.sum() / valid.sum())
+
+
+def test_sliding_feet_are_pinned_and_nothing_else_moves():
+    data = _sliding_walk()
+    cleaned, contacts = cleanup_feet_data(data)
+    before, after = _skating(data), _skating(cleaned)
+    assert before > 0.3  # the swaying body drags both planted feet
+    assert after <= 0.1 * before
+    # the lifted left foot is not in contact mid-swing; the right one stays planted throughout
+    assert not contacts[45:55, 0].any() and contacts[:, 1].all()
+    j0, j1 = joint_positions(data.double()), joint_positions(cleaned.double())
+    assert (j1[:, _OTHER] - j0[:, _OTHER]).abs().max() <= 1e-6
+    # only leg rotations change: root orientation, translation and everything else are bit-identical
+    unchanged = [d for d in range(322) if d not in _LEG_DIMS]
+    assert torch.equal(cleaned[:, unchanged], data[:, unchanged])
+    # the pinned toe barely moves on the ground plane (creep 0.1 m/s at most), where it slid at up to 1 m/s
+    toe = j1[:, JOINT_INDEX["right_foot"], [0, 2]]
+    assert float((toe[1:] - toe[:-1]).norm(dim=-1).max() * 30) <= 0.1 + 1e-3
+    # the soles stay where they were in height
+    assert torch.allclose(j1[:, JOINT_INDEX["right_foot"], 1], j0[:, JOINT_INDEX["right_foot"], 1], atol=1e-4)
+
+
+def test_legs_outside_contacts_and_their_blend_are_untouched():
+    data = _sliding_walk()
+    cleaned, contacts = cleanup_feet_data(data, blend=2)
+    left = contacts[:, 0]
+    near = left.clone()
+    for shift in (1, 2):  # the two blend frames on each side of a contact
+        near[shift:] |= left[:-shift]
+        near[:-shift] |= left[shift:]
+    free = ~near
+    assert free.any()
+    dims = [
+        d
+        for n in ("hip", "knee", "ankle")
+        for d in range(joint_dims(JOINT_INDEX[f"left_{n}"]).start, joint_dims(JOINT_INDEX[f"left_{n}"]).stop)
+    ]
+    assert torch.equal(cleaned[free][:, dims], data[free][:, dims])
+    assert not torch.equal(cleaned[near][:, dims], data[near][:, dims])
+
+
+def test_a_floating_body_is_left_alone():
+    data = _sliding_walk(lift=False)
+    data[:, SLICES["trans"].start + 1] += 0.3  # hovering 30 cm up: nothing is planted
+    cleaned, contacts = cleanup_feet_data(data)
+    assert not contacts.any()
+    assert torch.equal(cleaned, data)
+
+
+def test_a_motion_that_does_not_slide_is_left_alone():
+    data = _sliding_walk(lift=False)
+    data[:, SLICES["trans"]] = data[0, SLICES["trans"]]  # no sway: the feet stand still
+    cleaned, contacts = cleanup_feet_data(data)
+    assert contacts.all()
+    assert (cleaned - data).abs().max() <= 1e-5
+
+
+def test_cleanup_is_deterministic_and_records_itself():
+    motion = Motion(_sliding_walk(), meta={"source": "test"})
+    a, b = motioncraft.cleanup_feet(motion), cleanup_feet(motion)
+    assert torch.equal(a.data, b.data) and not torch.equal(a.data, motion.data)
+    assert a.meta == {"source": "test", "cleanup": "feet"} and motion.meta == {"source": "test"}
+
+
+def test_contacts_need_hysteresis_and_a_minimum_length():
+    toes = torch.zeros(12, 1, 3)
+    heights = torch.full((12, 1), 0.2)
+    heights[2:4] = 0.0  # two frames on the floor: too short
+    heights[6:11] = torch.tensor([0.04, 0.07, 0.07, 0.07, 0.09])[:, None]  # enters under 5 cm, stays under 8 cm
+    contact = toe_contacts(toes, heights)[:, 0]
+    assert contact.tolist() == [False] * 6 + [True] * 4 + [False] * 2
+    with pytest.raises(ValueError, match="expected toes"):
+        toe_contacts(toes[0], heights)
