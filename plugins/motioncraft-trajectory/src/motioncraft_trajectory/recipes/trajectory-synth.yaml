@@ -1,0 +1,43 @@
+# trajectory control branch on the synthetic dataset: stage 2 on a frozen tiny backbone (a few minutes on a CPU)
+# Needs the stage-1 model of recipe t2m/tiny-synth in runs/t2m-tiny-synth/model and data/synth-trajectory, built by
+# 'python -m motioncraft_trajectory.dataset data/synth data/synth-trajectory'. Writes the branch to runs/trajectory-tiny-synth/branch.
+modalities: [trajectory]
+seed_everything: 0
+model:
+  class_path: motioncraft.training.ControlTraining
+  init_args:
+    backbone: runs/t2m-tiny-synth/model
+    modality: trajectory
+    num_blocks: 2
+    unfreeze: none
+    encoder: {hidden_dim: 64, num_layers: 2}
+    cond_dropout: 0.1
+    lr: 2.0e-4
+    min_lr: 2.0e-5
+    warmup_steps: 20
+data:
+  class_path: motioncraft.data.datamodule.MotionDataModule
+  init_args:
+    data_dir: data/synth-trajectory
+    modality: trajectory  # fixed windows with its features; window and stride default to the spec's
+    batch_size: 32
+    num_workers: 0
+trainer:
+  max_steps: 300
+  accelerator: auto
+  devices: 1
+  precision: 32-true
+  default_root_dir: runs/trajectory-tiny-synth
+  log_every_n_steps: 10
+  val_check_interval: 100
+  check_val_every_n_epoch: null
+  gradient_clip_val: 1.0
+  logger:
+    - class_path: lightning.pytorch.loggers.CSVLogger
+      init_args: {save_dir: "${trainer.default_root_dir}", name: logs}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args: {dirpath: "${trainer.default_root_dir}/checkpoints", save_last: true, every_n_train_steps: 100, save_top_k: -1}
+    - class_path: lightning.pytorch.callbacks.LearningRateMonitor
+      init_args: {logging_interval: step}
+    - class_path: motioncraft.training.ExportBranch
