@@ -15,11 +15,13 @@ DEMO_OUT ?= outputs/quickstart
 setup: $(STAMP)
 
 # torch goes first so that no other package pulls a multi-GB CUDA build by resolving an unpinned torch
-$(STAMP): pyproject.toml plugins/motioncraft-speech/pyproject.toml plugins/motioncraft-music/pyproject.toml
+$(STAMP): pyproject.toml plugins/motioncraft-speech/pyproject.toml plugins/motioncraft-music/pyproject.toml \
+		plugins/motioncraft-trajectory/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet $(TORCH)
-	$(BIN)/python -m pip install --quiet -e '.[render,export,app,dev]' -e plugins/motioncraft-speech -e plugins/motioncraft-music
+	$(BIN)/python -m pip install --quiet -e '.[render,export,app,dev]' -e plugins/motioncraft-speech -e plugins/motioncraft-music \
+		-e plugins/motioncraft-trajectory
 	touch $(STAMP)
 
 demo: setup
@@ -41,7 +43,7 @@ test-all: setup
 	$(BIN)/python -m pytest -q -m ''
 
 # ruff check; import-linter: the layer contract of ARCHITECTURE.md (pyproject.toml's [tool.importlinter]); mypy on
-# src/ and both plugins ([tool.mypy]); deptry: every third-party import declared in the pyproject of the package
+# src/ and the three plugins ([tool.mypy]); deptry: every third-party import declared in the pyproject of the package
 # that imports it; last, the format check (ruff format, [tool.ruff.format])
 lint: setup
 	$(BIN)/python -m ruff check src tests plugins benchmarks scripts
@@ -50,6 +52,7 @@ lint: setup
 	$(BIN)/deptry src
 	$(BIN)/deptry --config plugins/motioncraft-speech/pyproject.toml plugins/motioncraft-speech/src
 	$(BIN)/deptry --config plugins/motioncraft-music/pyproject.toml plugins/motioncraft-music/src
+	$(BIN)/deptry --config plugins/motioncraft-trajectory/pyproject.toml plugins/motioncraft-trajectory/src
 	$(BIN)/python -m ruff format --check src tests plugins benchmarks scripts
 
 clean:

@@ -32,7 +32,9 @@ ENTRY_POINT_GROUP = "motioncraft.modalities"
 #: set to 1 (or true/yes/on) to skip entry-point discovery entirely
 DISABLE_ENV = "MOTIONCRAFT_DISABLE_PLUGIN_AUTOLOAD"
 #: the distribution that provides each core modality; it wins a duplicate-name contest
-KNOWN_MODALITIES: Mapping[str, str] = MappingProxyType({"speech": "motioncraft-speech", "music": "motioncraft-music"})
+KNOWN_MODALITIES: Mapping[str, str] = MappingProxyType(
+    {"speech": "motioncraft-speech", "music": "motioncraft-music", "trajectory": "motioncraft-trajectory"}
+)
 
 _TRUE = frozenset({"1", "true", "yes", "on"})
 

@@ -1,16 +1,14 @@
-"""The dataset adapter of the trajectory modality, and a demo dataset.
+"""The dataset adapter of the trajectory modality, and the path track every dataset gets from its own motion.
 
-:class:`TrajectoryWindows` is the core's :class:`~motioncraft.data.windows.ModalityWindows`
-with this modality: every ``window``-frame window every ``stride`` frames (default: the spec's
-``WINDOW``/``STRIDE``), with its aligned ``cond[NAME]`` features. The spec's ``dataset_ref`` names it:
-``MotionDataModule(modality=NAME)`` and ``motioncraft eval --modality NAME`` cut their windows with it.
+:class:`TrajectoryWindows` is the core's :class:`~motioncraft.data.windows.ModalityWindows` with this modality:
+every ``WINDOW``-frame window every ``STRIDE`` frames, with its aligned ``cond["trajectory"]`` path. The spec's
+``dataset_ref`` names it: ``MotionDataModule(modality="trajectory")`` and ``motioncraft eval --modality
+trajectory`` cut their windows with it.
 
-``python -m motioncraft_trajectory.dataset SRC OUT``
-copies a built dataset (e.g. from ``motioncraft data build synth``) and adds a stand-in
-signal of this modality to every sequence (:func:`demo_signal`, derived from the motion
-itself), so the recipe ``trajectory-synth`` runs end to end before real data exists.
-For real data write ``features={NAME: extract_features(...)}`` with
-:class:`~motioncraft.data.store.DatasetWriter` instead.
+The path needs no recording of its own: it is the root path of the motion itself (:func:`motion_path`).
+``python -m motioncraft_trajectory.dataset SRC OUT`` copies a built dataset (e.g. from ``motioncraft data build
+synth``, or any converted one) and adds that track to every sequence, so that the core's loaders, statistics and
+``eval`` find it like any other modality's features.
 """
 
 from __future__ import annotations
@@ -22,30 +20,21 @@ from pathlib import Path
 import numpy as np
 from motioncraft.data.store import DatasetWriter, MotionStore
 from motioncraft.data.windows import ModalityWindows
-from motioncraft.motion.layout import FPS
 
-from motioncraft_trajectory.features import extract_features
-from motioncraft_trajectory.spec import FEATURE_DIM, FEATURE_RATE, NAME, STRIDE, WINDOW
+from motioncraft_trajectory.path import motion_path
+from motioncraft_trajectory.spec import FEATURE_RATE, NAME, STRIDE, WINDOW
 
 
 class TrajectoryWindows(ModalityWindows):
-    """Every ``window``-frame window every ``stride`` frames of a store's ``split``, with its features."""
+    """Every ``window``-frame window every ``stride`` frames of a store's ``split``, with its path."""
 
     modality = NAME
     default_window = WINDOW
     default_stride = STRIDE
 
 
-def demo_signal(motion: np.ndarray, seed: int = 0) -> np.ndarray:
-    """A stand-in ``(F, FEATURE_DIM)`` signal at 30 fps: a fixed random projection of the motion's velocity."""
-    dims = motion.shape[1]
-    projection = np.random.default_rng(seed).standard_normal((dims, FEATURE_DIM)) / np.sqrt(dims)
-    velocity = np.diff(np.asarray(motion, dtype=np.float64), axis=0, prepend=motion[:1]) * FPS
-    return velocity @ projection
-
-
-def build_demo_dataset(source: str | Path, out_dir: str | Path, *, overwrite: bool = False) -> Path:
-    """Copy the dataset ``source`` to ``out_dir`` with a feature track of this modality in every sequence."""
+def build_path_dataset(source: str | Path, out_dir: str | Path, *, overwrite: bool = False) -> Path:
+    """Copy the dataset ``source`` to ``out_dir`` with every sequence's own root path as its trajectory track."""
     store = MotionStore.open(source)
     rates = {m: info.rate for m, info in store.modalities.items()}
     with DatasetWriter(
@@ -55,14 +44,14 @@ def build_demo_dataset(source: str | Path, out_dir: str | Path, *, overwrite: bo
         sources=[store.path],
         overwrite=overwrite,
         modalities={**rates, NAME: FEATURE_RATE},
-        description=f"{store.name} with a stand-in {NAME} signal (demo_signal)",
+        description=f"{store.name} with each sequence's root path as the {NAME} condition",
     ) as writer:
         for seq in store:
             if writer.has(seq.id):  # resuming an interrupted build
                 continue
             motion = np.asarray(store.motion(seq))
             features = {m: store.features(seq, m) for m in seq.features}
-            features[NAME] = extract_features(demo_signal(motion), sample_rate=FPS)
+            features[NAME] = motion_path(motion)
             writer.add(
                 seq.id,
                 motion,
@@ -79,13 +68,13 @@ def build_demo_dataset(source: str | Path, out_dir: str | Path, *, overwrite: bo
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(
         prog=f"python -m {__spec__.name if __spec__ else __name__}",
-        description=build_demo_dataset.__doc__,
+        description=build_path_dataset.__doc__,
     )
     parser.add_argument("source", type=Path, help="a built MotionCraft dataset folder (e.g. data/synth)")
     parser.add_argument("out", type=Path, help="dataset folder to create")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset at OUT")
     args = parser.parse_args(argv)
-    print(build_demo_dataset(args.source, args.out, overwrite=args.overwrite))
+    print(build_path_dataset(args.source, args.out, overwrite=args.overwrite))
     return 0
 
 

@@ -1,13 +1,9 @@
-"""An example plugin metric of the trajectory modality.
+"""The trajectory modality's plugin metric: how far the generated root path is from the requested one.
 
-:class:`SignalSpeedCorrelation`: how closely the speed of the body follows how fast the signal changes.
-``motioncraft eval --modality trajectory``
-adds a column for every class the spec's ``metric_refs`` names. The core constructs it without arguments and,
-per test batch, calls ``update(motion, batch)``: ``motion`` the ``(B, F, 322)`` raw motions scored (generated
-ones, or the ground truth for the GT row) and ``batch`` the collated test batch (``motion``, ``frame_mask``,
-``present``, ``cond``, ``cond_mask``, ``rate``). ``compute()`` returns the figure, or a dict with it under
-``key`` and integer sample counts. ``key`` is its results.json key, ``label`` its column title,
-``higher_is_better`` its direction.
+:class:`RootPathError`: per test window, the mean ground-plane distance (m) between the motion's root path and
+the requested path, both in the window's own frame (its first frame at the origin facing +Z,
+:func:`motioncraft_trajectory.path.window_frame`), averaged over windows. ``motioncraft eval --modality
+trajectory`` adds it as a column; the ground-truth row scores the real motion against its own path (0).
 """
 
 from __future__ import annotations
@@ -15,19 +11,21 @@ from __future__ import annotations
 from typing import Any
 
 import torch
-from motioncraft.motion.layout import FPS, SLICES
 from torchmetrics import Metric
 
+from motioncraft_trajectory.path import motion_path, window_frame
 from motioncraft_trajectory.spec import NAME
 
 
-class SignalSpeedCorrelation(Metric):
-    """Mean over windows of the Pearson correlation between the body's pose speed and the signal's change."""
+class RootPathError(Metric):
+    """Mean over windows of the mean ground-plane distance (m) between the generated and requested root paths."""
 
-    key = "signal_corr"
-    label = "Signal corr"
-    higher_is_better = True
+    key = "path_error"
+    label = "Path error (m)"
+    higher_is_better = False
     full_state_update = False
+    total: torch.Tensor
+    num_samples: torch.Tensor
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -35,21 +33,16 @@ class SignalSpeedCorrelation(Metric):
         self.add_state("num_samples", default=torch.zeros((), dtype=torch.long), dist_reduce_fx="sum")
 
     def update(self, motion: torch.Tensor, batch: dict[str, Any]) -> None:
-        rate = float(batch["rate"][NAME])
         for i in range(motion.shape[0]):  # windows differ in length
-            n = int(batch["frame_mask"][i].sum())
-            features = batch["cond"][NAME][i][batch["cond_mask"][NAME][i]].double()
-            if n < 3 or features.shape[0] < 2:
+            n = min(int(batch["frame_mask"][i].sum()), int(batch["cond_mask"][NAME][i].sum()))
+            if n < 1:
                 continue
-            speed = motion[i, :n, SLICES["pose_body"]].double().diff(dim=0).norm(dim=-1)
-            change = features.diff(dim=0).norm(dim=-1)
-            at = (torch.arange(1, n) * rate / FPS).round().long().clamp(1, change.shape[0]) - 1
-            pair = torch.stack([speed, change[at]])
-            if bool((pair.std(dim=1) > 0).all()):
-                self.total += torch.corrcoef(pair)[0, 1]
-                self.num_samples += 1
+            requested = window_frame(batch["cond"][NAME][i, :n].double()[None])[0, :, :2]
+            generated = window_frame(torch.from_numpy(motion_path(motion[i, :n].cpu())).double()[None])[0, :, :2]
+            self.total += torch.linalg.vector_norm(generated - requested, dim=-1).mean()
+            self.num_samples += 1
 
     def compute(self) -> dict[str, torch.Tensor]:
         if int(self.num_samples) == 0:
-            raise ValueError("no window had both a moving body and a changing signal")
+            raise ValueError("no window had both motion frames and a path")
         return {self.key: self.total / self.num_samples, "num_samples": self.num_samples}

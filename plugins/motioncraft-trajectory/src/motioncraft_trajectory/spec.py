@@ -10,19 +10,20 @@ from motioncraft_trajectory import __version__
 API_VERSION = 2
 #: the modality's name: entry point, recipes, dataset feature track and branch all use it
 NAME = "trajectory"
-#: channels per feature frame
+#: x, z (metres, ground plane), sin and cos of the heading (yaw about +Y, 0 facing +Z)
 FEATURE_DIM = 4
-#: feature frames per second
+#: one path sample per motion frame
 FEATURE_RATE = 30.0
-#: default training and evaluation window and stride, in motion frames (30 fps)
-WINDOW = 64
-STRIDE = 64
+#: training and evaluation window and stride, in motion frames: 4 s windows every second (the quick start's
+#: backbone generates at most 120 frames at once)
+WINDOW = 120
+STRIDE = 30
 
 SPEC = ModalitySpec(
     name=NAME,
     api_version=API_VERSION,
     version=__version__,
-    description="root-path control: the body follows a ground-plane path (x, z, heading) given as a CSV",
+    description="root-path control: the body follows a ground-plane path (x, z[, yaw]) from a CSV",
     feature_dim=FEATURE_DIM,
     feature_rate=FEATURE_RATE,
     extractor_ref="motioncraft_trajectory.features:extract_features",
@@ -31,10 +32,10 @@ SPEC = ModalitySpec(
     recipes="motioncraft_trajectory:recipes",
     window=WINDOW,
     stride=STRIDE,
-    # the generic MC-Bench metrics 'motioncraft eval' scores for this modality, in table order
-    metrics=("fid_h", "fid_b", "diversity", "beat_align"),
-    beats_ref="motioncraft_trajectory.beats:feature_beats",
-    metric_refs=("motioncraft_trajectory.metrics:SignalSpeedCorrelation",),
-    input_suffixes=(".npy", ".csv"),
+    metrics=("fid_h", "fid_b", "diversity"),
+    metric_refs=("motioncraft_trajectory.metrics:RootPathError",),
+    title="Trajectory-to-Motion",
+    input_suffixes=(".csv", ".npy"),
+    # the path moves the whole body: no local parts to unfreeze
     branch=BranchDefaults(num_blocks=2, cond_dim=128),
 )
