@@ -26,6 +26,7 @@ import torch
 
 from motioncraft.data.store.reader import MotionStore
 from motioncraft.generation.conditions import Condition
+from motioncraft.motion.layout import FPS
 from motioncraft.plugins.registry import Registry
 from motioncraft_trajectory.path import motion_path, window_frame
 from motioncraft_trajectory.spec import NAME, SPEC
@@ -75,7 +76,7 @@ def main() -> None:
     rows: dict[str, list[dict[str, float]]] = {}
     for seq, motion, path in chosen:
         requested = _local(path)
-        seconds = motion.shape[0] / store.fps if hasattr(store, "fps") else motion.shape[0] / 30.0
+        seconds = motion.shape[0] / FPS
         common = {"seconds": seconds, "seed": 0, "steps": args.steps}
         text_only = pipe.generate(seq.captions[0], **common)
         rows.setdefault("text only", []).append(score(requested, text_only.data))

@@ -1,6 +1,8 @@
-# trajectory control branch on the synthetic dataset: stage 2 on a frozen tiny backbone (a few minutes on a CPU)
-# Needs the stage-1 model of recipe t2m/tiny-synth in runs/t2m-tiny-synth/model and data/synth-trajectory, built by
-# 'python -m motioncraft_trajectory.dataset data/synth data/synth-trajectory'. Writes the branch to runs/trajectory-tiny-synth/branch.
+# Trajectory control branch on the bundled synthetic dataset: stage 2 on a frozen backbone (a few minutes on a CPU).
+# Needs the stage-1 model of recipe t2m/tiny-synth in runs/t2m-tiny-synth/model (or the quick start's: override
+# model.init_args.backbone=OUT/runs/t2m/model) and data/synth-trajectory, the synthetic set with each sequence's own
+# root path as its trajectory track: 'python -m motioncraft_trajectory.dataset data/synth data/synth-trajectory'.
+# Windows are the spec's 120 frames every 30. Writes the branch to runs/trajectory-tiny-synth/branch.
 modalities: [trajectory]
 seed_everything: 0
 model:
@@ -8,9 +10,9 @@ model:
   init_args:
     backbone: runs/t2m-tiny-synth/model
     modality: trajectory
-    num_blocks: 2
+    num_blocks: null   # the plugin default (2), capped at the backbone depth
     unfreeze: none
-    encoder: {hidden_dim: 64, num_layers: 2}
+    encoder: {hidden_dim: 64, num_layers: 3}
     cond_dropout: 0.1
     lr: 2.0e-4
     min_lr: 2.0e-5
@@ -19,8 +21,8 @@ data:
   class_path: motioncraft.data.datamodule.MotionDataModule
   init_args:
     data_dir: data/synth-trajectory
-    modality: trajectory  # fixed windows with its features; window and stride default to the spec's
-    batch_size: 32
+    modality: trajectory  # fixed windows with their paths; window and stride default to the spec's (120, 30)
+    batch_size: 16
     num_workers: 0
 trainer:
   max_steps: 300
