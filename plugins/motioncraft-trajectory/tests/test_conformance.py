@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from motioncraft.testing import ConformanceSuite
 
+from motioncraft.testing import ConformanceSuite
 from motioncraft_trajectory.spec import FEATURE_RATE, SPEC
 
 #: 3 s of a curving walk (x, z, yaw) sampled at twice the feature rate

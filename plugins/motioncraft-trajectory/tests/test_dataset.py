@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from motioncraft.data.store import DatasetWriter, MotionStore
 from motioncraft.errors import ConfigError
 from motioncraft.motion.layout import FRAME_DIM, SLICES
-
 from motioncraft_trajectory.dataset import TrajectoryWindows, build_path_dataset, main
 from motioncraft_trajectory.path import motion_path
 from motioncraft_trajectory.spec import NAME, WINDOW

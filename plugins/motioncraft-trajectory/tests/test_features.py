@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from motioncraft.errors import InputFileError
 
+from motioncraft.errors import InputFileError
 from motioncraft_trajectory.features import extract_features
 
 

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import torch
+
 from motioncraft.motion.layout import SLICES
 from motioncraft.motion.representation import MotionRepresentation
-
 from motioncraft_trajectory.encoder import TrajectoryEncoder
 from motioncraft_trajectory.metrics import RootPathError
 from motioncraft_trajectory.path import motion_path, window_frame

@@ -18,9 +18,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
 from motioncraft.data.store import DatasetWriter, MotionStore
 from motioncraft.data.windows import ModalityWindows
-
 from motioncraft_trajectory.path import motion_path
 from motioncraft_trajectory.spec import FEATURE_RATE, NAME, STRIDE, WINDOW
 

@@ -14,9 +14,9 @@ frame removes; the scale is fixed instead (metres, unit headings).
 from __future__ import annotations
 
 import torch
-from motioncraft.nn import TemporalConvEncoder
 from torch import nn
 
+from motioncraft.nn import TemporalConvEncoder
 from motioncraft_trajectory.path import window_frame
 from motioncraft_trajectory.spec import FEATURE_DIM, FEATURE_RATE
 

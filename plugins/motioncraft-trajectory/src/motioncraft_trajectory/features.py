@@ -18,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from motioncraft.errors import InputFileError
 
+from motioncraft.errors import InputFileError
 from motioncraft_trajectory.spec import FEATURE_RATE
 
 #: file types :func:`extract_features` reads

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+
 from motioncraft.motion.layout import SLICES
 from motioncraft.motion.representation import heading, rotate_vectors_about_up
 

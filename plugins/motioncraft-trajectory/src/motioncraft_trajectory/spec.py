@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from motioncraft.plugins.spec import BranchDefaults, ModalitySpec
-
 from motioncraft_trajectory import __version__
 
 #: the plugin API version this package was written against
