@@ -6,11 +6,11 @@ import json
 
 import pytest
 import torch
+
 from motioncraft.generation import MotionCraft
 from motioncraft.models.control_branch import ControlBranch
 from motioncraft.plugins.registry import Registry
 from motioncraft.testing.models import randomize, tiny_base_model
-
 from motioncraft_trajectory.spec import NAME, SPEC
 
 
