@@ -21,8 +21,8 @@ Generated motion often *skates*: a foot on the floor slides along it (the ``foot
 The root and every other joint are left exactly as they were, and so are the legs outside the contact spans
 and their blends. Root correction (shifting the whole body so a planted foot stays put) was the alternative:
 it also moves the arms, head and the other foot, and when both feet slide differently it cannot pin both, so
-it is not used (benchmarks/RESULTS.md, "Foot-contact cleanup", has the figures). A target beyond the leg's reach
-leaves the leg straight, pointing at it.
+it is not used (benchmarks/RESULTS.md, "Foot-contact cleanup", has the cleanup's figures). A target beyond the
+leg's reach leaves the leg straight, pointing at it.
 """
 
 from __future__ import annotations
