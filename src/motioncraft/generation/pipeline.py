@@ -20,7 +20,7 @@ import contextlib
 import json
 import math
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, cast
@@ -253,6 +253,55 @@ class MotionCraft:
             for i, (x, tl) in enumerate(zip(xs, timelines, strict=True))
         ]
 
+    def stream(
+        self,
+        audio_chunks: Iterable[Any],
+        *,
+        sample_rate: int,
+        modality: str = "speech",
+        text: str | None = None,
+        seed: int = 0,
+        steps: int = 50,
+        sampler: str = "ddim",
+        guidance: Mapping[str, float] | float | None = None,
+        guidance_form: str | None = None,
+        scales: Mapping[str, float] | None = None,
+        window: int | None = None,
+        hop: int | None = None,
+        overlap: int | None = None,
+        lookahead: str = "wait",
+        precision: str = "fp32",
+    ) -> Iterator[Motion]:
+        """Motion chunks that follow live audio: ``audio_chunks`` are mono sample arrays of any size.
+
+        Each window adds ``hop`` new frames (default ``window - window // 4``, as ``generate``; ``overlap`` may
+        be given instead): a smaller hop gives lower latency and more windows to sample per second.
+        ``lookahead="pad"`` samples a window as soon as the audio spans it, with the last frames' features
+        computed as at the signal's end; ``"wait"`` waits for their look-ahead. See
+        :mod:`motioncraft.generation.streaming` (and :class:`~motioncraft.generation.streaming.MotionStream`
+        for a push-style stream).
+        """
+        from motioncraft.generation.streaming import MotionStream
+
+        stream = MotionStream(
+            self,
+            sample_rate=sample_rate,
+            modality=modality,
+            text=text,
+            seed=seed,
+            steps=steps,
+            sampler=sampler,
+            guidance=guidance,
+            guidance_form=guidance_form,
+            scales=scales,
+            window=window,
+            hop=hop,
+            overlap=overlap,
+            lookahead=lookahead,
+            precision=precision,
+        )
+        return stream.run(audio_chunks)
+
     # -- internals -------------------------------------------------------------------------
     def _load_conditions(self, given: dict[str, AudioInput | Condition | None]) -> dict[str, Condition]:
         conditions = {}
@@ -382,40 +431,76 @@ class MotionCraft:
             wins = [plans[i][r] for i in active]
             captions = [timelines[i][w.segment].text for i, w in zip(active, wins, strict=True)]
             length = max(w.length for w in wins)
-            frame_mask = torch.zeros(len(wins), length, dtype=torch.bool, device=self.device)
-            known = torch.zeros(len(wins), length, FRAME_DIM, device=self.device)
-            known_mask = torch.zeros(len(wins), length, 1, dtype=torch.bool, device=self.device)
-            anchors = Anchor.identity(len(wins), device=self.device)
-            for row, (i, w) in enumerate(zip(active, wins, strict=True)):
-                frame_mask[row, : w.length] = True
-                if w.known:
-                    values, anchor = self.model.encode_motion(
-                        outputs[i][None, w.start : w.start + w.known], self.model.present
-                    )
-                    known[row, : w.known] = values[0]
-                    known_mask[row, : w.known] = True
-                    anchors.origin[row], anchors.yaw[row] = anchor.origin[0], anchor.yaw[0]
+            knowns = [outputs[i][w.start : w.start + w.known] for i, w in zip(active, wins, strict=True)]
             conds = {m: self._window_features(c, wins, length) for m, c in conditions.items()}
-            denoiser = self._denoiser(captions, frame_mask, conds, guidance, guidance_form, scales)
 
             def step_progress(done: int, _total: int, base: int = r * drive.num_steps) -> None:
                 if progress is not None:
                     progress(base + done, total_steps)
 
-            inpaint = (known, known_mask) if any(w.known for w in wins) else None
-            with autocast():
-                x = drive.sample(
-                    denoiser,
-                    (len(wins), length, FRAME_DIM),
-                    generator=generator,
-                    inpaint=inpaint,
-                    device=self.device,
-                    progress=step_progress,
-                ).float()
-            x = self.model.decode_motion(x, anchors)
+            x = self._sample_windows(
+                drive,
+                generator,
+                captions,
+                [w.length for w in wins],
+                knowns,
+                conds,
+                guidance=guidance,
+                guidance_form=guidance_form,
+                scales=scales,
+                autocast=autocast,
+                progress=step_progress,
+            )
             for row, (i, w) in enumerate(zip(active, wins, strict=True)):
                 outputs[i][w.start + w.known : w.end] = x[row, w.known : w.length]
         return outputs
+
+    @torch.no_grad()
+    def _sample_windows(
+        self,
+        drive: Any,
+        generator: torch.Generator,
+        captions: list[str | None],
+        lengths: list[int],
+        knowns: list[Tensor],
+        conds: dict[str, tuple[Tensor, Tensor]],
+        *,
+        guidance,
+        guidance_form,
+        scales,
+        autocast,
+        progress: Progress | None,
+    ) -> Tensor:
+        """One batch of windows, decoded to world space ``(B, max(lengths), 322)`` (one outpainting round).
+
+        Row ``b`` is ``lengths[b]`` frames long and its first ``len(knowns[b])`` frames are fixed to
+        ``knowns[b]`` (world-space frames from earlier windows): they are encoded relative to the first of
+        them and the sample is decoded back to where they stood.
+        """
+        length = max(lengths)
+        frame_mask = torch.zeros(len(lengths), length, dtype=torch.bool, device=self.device)
+        known = torch.zeros(len(lengths), length, FRAME_DIM, device=self.device)
+        known_mask = torch.zeros(len(lengths), length, 1, dtype=torch.bool, device=self.device)
+        anchors = Anchor.identity(len(lengths), device=self.device)
+        for row, (count, frames) in enumerate(zip(lengths, knowns, strict=True)):
+            frame_mask[row, :count] = True
+            if frames.shape[0]:
+                values, anchor = self.model.encode_motion(frames[None], self.model.present)
+                known[row, : frames.shape[0]] = values[0]
+                known_mask[row, : frames.shape[0]] = True
+                anchors.origin[row], anchors.yaw[row] = anchor.origin[0], anchor.yaw[0]
+        denoiser = self._denoiser(captions, frame_mask, conds, guidance, guidance_form, scales)
+        inpaint = (known, known_mask) if any(k.shape[0] for k in knowns) else None
+        with autocast():
+            x = drive.sample(
+                denoiser,
+                (len(lengths), length, FRAME_DIM),
+                generator=generator,
+                inpaint=inpaint,
+                device=self.device,
+                progress=progress,
+            ).float()
+        return self.model.decode_motion(x, anchors)
 
     def _window_features(self, condition: Condition, wins: list[Window], length: int) -> tuple[Tensor, Tensor]:
         pieces = [condition.window(w.start, w.start + length, FPS) for w in wins]

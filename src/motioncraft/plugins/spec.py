@@ -90,6 +90,10 @@ class ModalitySpec:
     metric_refs: tuple[str, ...] = ()
     task: str | None = None
     title: str | None = None
+    #: optional: names a class ``(sample_rate) -> stream`` whose ``push(samples)`` returns the feature frames now
+    #: final, ``pending()`` the provisional frames still waiting for look-ahead and ``finish()`` the rest
+    #: (live input, :mod:`motioncraft.generation.streaming`); None: the modality cannot be streamed
+    streamer_ref: str | None = None
 
     @property
     def task_name(self) -> str:
@@ -113,9 +117,9 @@ class ModalitySpec:
             out.append(f"feature_dim must be a positive integer, got {self.feature_dim!r}")
         if not isinstance(self.feature_rate, int | float) or not self.feature_rate > 0:
             out.append(f"feature_rate must be a positive number of frames per second, got {self.feature_rate!r}")
-        for attr in ("extractor_ref", "encoder_ref", "dataset_ref", "beats_ref"):
+        for attr in ("extractor_ref", "encoder_ref", "dataset_ref", "beats_ref", "streamer_ref"):
             ref = getattr(self, attr)
-            if ref is None and attr in ("dataset_ref", "beats_ref"):
+            if ref is None and attr in ("dataset_ref", "beats_ref", "streamer_ref"):
                 continue
             if not isinstance(ref, str) or not _REF_RE.match(ref):
                 out.append(f"{attr} must look like 'package.module:attribute', got {ref!r}")
@@ -169,6 +173,10 @@ class ModalitySpec:
     def load_beat_reader(self) -> Any:
         """The beat reader ``(features, feature_rate) -> beat times (s)``, or None when the spec has none."""
         return None if self.beats_ref is None else resolve_ref(self.beats_ref)
+
+    def load_streamer_class(self) -> Any:
+        """The incremental feature extractor class of ``streamer_ref``, or None when the spec has none."""
+        return None if self.streamer_ref is None else resolve_ref(self.streamer_ref)
 
     def load_metric_classes(self) -> list[Any]:
         """The extra ``torchmetrics.Metric`` classes of ``metric_refs``, in order."""

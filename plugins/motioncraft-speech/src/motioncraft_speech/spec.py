@@ -31,6 +31,7 @@ SPEC = ModalitySpec(
     # the MC-Bench S2G columns, in the paper's order
     metrics=("fid_h", "fid_b", "face_l2", "beat_align", "diversity"),
     beats_ref="motioncraft_speech.beats:feature_beats",
+    streamer_ref="motioncraft_speech.streaming:SpeechFeatureStream",
     task="s2g",
     title="Speech-to-Gesture",
     input_suffixes=(".wav", ".flac", ".ogg", ".mp3"),
