@@ -36,6 +36,10 @@ COMMANDS: Mapping[str, tuple[str, str]] = MappingProxyType(
             "motioncraft.cli.generate",
             "generate motion from text and/or the control signals of installed modalities",
         ),
+        "stream": (
+            "motioncraft.cli.stream",
+            "generate motion continuously from live audio (PCM on stdin or a file in chunks)",
+        ),
         "export": ("motioncraft.cli.export", "convert a motion file to mc/AMASS/BEAT2 npz, BVH or glTF (with fingers)"),
         "render": ("motioncraft.cli.render", "render a motion to an MP4 (with sound) or GIF preview"),
         "serve": ("motioncraft.cli.serve", "serve a web page to generate and view motion in 3D in your browser"),

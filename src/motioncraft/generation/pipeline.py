@@ -270,6 +270,7 @@ class MotionCraft:
         hop: int | None = None,
         overlap: int | None = None,
         lookahead: str = "wait",
+        first: str = "hop",
         precision: str = "fp32",
     ) -> Iterator[Motion]:
         """Motion chunks that follow live audio: ``audio_chunks`` are mono sample arrays of any size.
@@ -277,7 +278,9 @@ class MotionCraft:
         Each window adds ``hop`` new frames (default ``window - window // 4``, as ``generate``; ``overlap`` may
         be given instead): a smaller hop gives lower latency and more windows to sample per second.
         ``lookahead="pad"`` samples a window as soon as the audio spans it, with the last frames' features
-        computed as at the signal's end; ``"wait"`` waits for their look-ahead. See
+        computed as at the signal's end; ``"wait"`` waits for their look-ahead. The first window is ``hop``
+        frames (``first="hop"``) or a full window (``"window"``: the chunks joined equal ``generate``'s motion
+        for the same features and seed). See
         :mod:`motioncraft.generation.streaming` (and :class:`~motioncraft.generation.streaming.MotionStream`
         for a push-style stream).
         """
@@ -298,6 +301,7 @@ class MotionCraft:
             hop=hop,
             overlap=overlap,
             lookahead=lookahead,
+            first=first,
             precision=precision,
         )
         return stream.run(audio_chunks)

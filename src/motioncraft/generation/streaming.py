@@ -5,12 +5,14 @@ whenever the features of a window's new frames are in, samples that window with 
 as known frames: the outpainting of ``MotionCraft.generate`` (:mod:`.windows`), one window at a time.
 
 Windows and latency. With a window of ``W`` frames and ``hop`` new frames per window (``overlap = W - hop``
-known frames), the first chunk (``W`` frames) comes once ``W`` frames of audio are in, then one chunk of
-``hop`` frames per ``hop`` frames of audio. A frame's motion is out ``hop`` frames of audio after the
-window's first new frame at the latest, plus one window's sampling time; a smaller hop lowers that latency
-and costs more windows per second (sampling time per second of audio = ``30 / hop`` windows). At the end of
-the stream (:meth:`MotionStream.finish`) the last window reaches back to stay ``W`` frames long, as in
-``generate``: the chunks joined are the frames ``generate`` would give for the same features.
+known frames, once ``W`` frames exist), a window is sampled as soon as the audio has reached its last frame:
+window ``k`` ends at frame ``(k + 1) * hop`` and reaches back to be ``W`` frames long (the first windows are
+shorter while less motion exists). Audio arriving in chunks of ``hop`` frames therefore gets its motion one
+window's sampling time after each chunk's end; a frame's motion is out at most ``hop`` frames of audio plus
+one sampling time after its audio. A smaller hop lowers that latency and costs more windows per second of
+audio (``30 / hop``). ``first="window"`` makes the first window a full ``W`` frames, as ``generate`` cuts
+them: the chunks joined are then the frames ``generate`` gives for the same features and seed (at the end,
+:meth:`MotionStream.finish`, the last window reaches back to stay ``W`` frames long, as there).
 
 Look-ahead. A feature frame may need audio after it (speech: 33 ms, plus the resampler's delay). With
 ``lookahead="wait"`` a window waits until its last frame's features are final; with ``"pad"`` it uses the
@@ -42,6 +44,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: how a window treats features still waiting for audio after them (see the module docstring)
 LOOKAHEAD_MODES = ("wait", "pad")
+#: how long the first window is: ``hop`` frames (then windows reach back to ``W``) or a full window of ``W``
+FIRST_MODES = ("hop", "window")
 _INT_SCALES = {np.dtype(np.int16): 32768.0, np.dtype(np.int32): 2147483648.0}
 
 
@@ -70,13 +74,18 @@ class MotionStream:
         hop: int | None = None,
         overlap: int | None = None,
         lookahead: str = "wait",
+        first: str = "hop",
         precision: str = "fp32",
         extractor: Any = None,
     ):
         if isinstance(sample_rate, bool) or not isinstance(sample_rate, int | np.integer) or sample_rate <= 0:
-            raise ConfigError(f"sample_rate must be a positive integer number of samples per second, got {sample_rate!r}")
+            raise ConfigError(
+                f"sample_rate must be a positive integer number of samples per second, got {sample_rate!r}"
+            )
         if lookahead not in LOOKAHEAD_MODES:
             raise ConfigError(f"unknown lookahead {lookahead!r}; expected one of {', '.join(LOOKAHEAD_MODES)}")
+        if first not in FIRST_MODES:
+            raise ConfigError(f"unknown first {first!r}; expected one of {', '.join(FIRST_MODES)}")
         if modality not in pipeline.branches:
             have = ", ".join(pipeline.branches) or "none"
             raise ConfigError(f"no {modality} branch is loaded (loaded branches: {have}); pass it with --branch")
@@ -88,6 +97,8 @@ class MotionStream:
         self.window = pipeline._window_size(window, {modality: None})  # type: ignore[dict-item]
         self.overlap = _overlap(self.window, hop, overlap)
         self.hop = self.window - self.overlap
+        self.first = first
+        self._first = self.hop if first == "hop" else self.window
         self._autocast = pipeline._autocast(precision)
         self._drive = pipeline._sampler(sampler, self.steps)
         self._generator = torch.Generator(device=pipeline.device).manual_seed(self.seed)
@@ -199,15 +210,16 @@ class MotionStream:
         return out
 
     def _next_window(self, have: int, total: int | None) -> tuple[int, int] | None:
-        """``(start, end)`` of the next window, as :func:`~motioncraft.generation.windows.plan_windows` cuts it."""
-        done, size = self._done, self.window
-        if total is not None:  # the end: what is left, reaching back for a full window
+        """``(start, end)`` of the next window: ``hop`` new frames (the first: ``hop`` or ``W``), ``W`` long."""
+        done = self._done
+        end = done + (self._first if done == 0 else self.hop)
+        if total is not None:  # the end: what is left
             if done >= total:
                 return None
-            end = min(done - min(self.overlap, done) + size, total)
-            return (max(0, end - size) if done else 0), end
-        end = done - min(self.overlap, done) + size
-        return ((done - min(self.overlap, done)), end) if end <= have else None
+            end = min(end, total)
+        elif end > have:
+            return None
+        return (max(0, end - self.window) if done else 0), end
 
     def _sample(self, start: int, end: int, features: np.ndarray) -> Motion:
         pipe = self.pipeline
