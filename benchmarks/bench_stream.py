@@ -13,7 +13,7 @@ what one unshared core would take (the machine may be shared). Prints:
 
 * latency p50/p95/max over the chunks after the first window, and the startup latency;
 * throughput (audio seconds per compute second, × real time) and the most frames the motion lagged the audio;
-* RSS at the start, middle and end;
+* RSS before the first chunk, after the first 10 (warm), in the middle and at the end;
 * seam vs interior jerk: the body joints' |v[f] - v[f-1]| of tests/generation/test_long.py at each chunk's
   first frame against the 99th percentile inside the chunks;
 * ``--compare-seconds``: the look-ahead's edge effect, a stream with ``lookahead="pad"`` against one with
@@ -89,7 +89,7 @@ def run_stream(pipe, args, seconds: float, *, steps: int, lookahead: str, keep: 
     latencies, lag, compute_total = [], 0, 0.0
     seam, inside, previous = [], [], None
     kept: list[torch.Tensor] = []
-    rss = {"start": rss_mb()}
+    rss = {"before": rss_mb()}
     clock = cpu_clock = 0.0  # simulated: when the previous chunk's work was done (wall / CPU-time work)
     cpu_latencies, cpu_total = [], 0.0
     began = time.perf_counter()
@@ -127,6 +127,8 @@ def run_stream(pipe, args, seconds: float, *, steps: int, lookahead: str, keep: 
             previous = m.data[-2:]
             if keep:
                 kept.append(m.data)
+        if k == min(10, n_chunks // 4):  # warm: libraries loaded, first windows sampled
+            rss["start"] = rss_mb()
         if k == n_chunks // 2:
             rss["middle"] = rss_mb()
         if k > 10:
