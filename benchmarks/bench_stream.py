@@ -161,7 +161,9 @@ def run_stream(pipe, args, seconds: float, *, steps: int, lookahead: str, keep: 
         },
         "max_lag_frames": int(lag),
         "rss_mb": {k: round(v, 1) for k, v in rss.items()},
-        "state_sizes": [dict(s) for s in sizes_seen],
+        "state_max_after_10_chunks": {k: max(dict(s)[k] for s in sizes_seen) for k in dict(next(iter(sizes_seen)))}
+        if sizes_seen
+        else {},
         "seam_jerk_max": round(max(seam), 5) if seam else None,
         "seam_jerk_median": round(float(np.median(seam)), 5) if seam else None,
         "interior_jerk_p50": round(float(np.percentile(inside_arr, 50)), 5),

@@ -94,7 +94,9 @@ class MotionStream:
         self.seed, self.steps, self.sampler, self.precision = int(seed), int(steps), sampler, precision
         self.guidance, self.scales = guidance, scales
         self.guidance_form = pipeline._guidance_form(guidance_form)
-        self.window = pipeline._window_size(window, {modality: None})  # type: ignore[dict-item]
+        if window is None:  # the branch's training window, as generate picks it
+            window = pipeline.branch_windows.get(modality, pipeline.max_frames)
+        self.window = pipeline._window_size(window, {})
         self.overlap = _overlap(self.window, hop, overlap)
         self.hop = self.window - self.overlap
         self.first = first
