@@ -113,6 +113,7 @@ def _valid() -> ModalitySpec:
         ({"metrics": ("fid_b", "fid_b")}, "metrics lists a metric twice"),
         ({"metrics": ("beat_align",)}, "'beat_align' but no beats_ref"),
         ({"beats_ref": "beats"}, "beats_ref must look like"),
+        ({"streamer_ref": "streaming.Stream"}, "streamer_ref must look like"),
         ({"metric_refs": ("pkg.metrics:Corr", "Corr")}, "metric_refs must be a tuple"),
         ({"task": "S2G"}, "task 'S2G' must be"),
         ({"title": " "}, "title must be a non-empty string"),

@@ -92,3 +92,9 @@ def test_memory_is_bounded_by_the_chunk_not_the_stream() -> None:
         sizes.append((extractor.buffered_samples, len(extractor._energies)))
     assert max(s[0] for s in sizes[5:]) < 3 * speech.HOP_LENGTH
     assert {s[1] for s in sizes[5:]} == {60}
+
+
+def test_the_spec_names_this_streamer() -> None:
+    from motioncraft_speech.spec import SPEC
+
+    assert SPEC.load_streamer_class() is SpeechFeatureStream
