@@ -8,7 +8,7 @@ Windows and latency. With a window of ``W`` frames and ``hop`` new frames per wi
 known frames, once ``W`` frames exist), a window is sampled as soon as the audio has reached its last frame:
 window ``k`` ends at frame ``(k + 1) * hop`` and reaches back to be ``W`` frames long (the first windows are
 shorter while less motion exists). Audio arriving in chunks of ``hop`` frames therefore gets its motion one
-window's sampling time after each chunk's end; a frame's motion is out at most ``hop`` frames of audio plus
+window's sampling time after each chunk's end (with ``lookahead="pad"``, below); a frame's motion is out at most ``hop`` frames of audio plus
 one sampling time after its audio. A smaller hop lowers that latency and costs more windows per second of
 audio (``30 / hop``). ``first="window"`` makes the first window a full ``W`` frames, as ``generate`` cuts
 them: the chunks joined are then the frames ``generate`` gives for the same features and seed (at the end,
