@@ -26,6 +26,7 @@ __all__ = [
     "NUM_PARTS",
     "PARTS",
     "PART_BY_NAME",
+    "PART_GROUPS",
     "PART_NAMES",
     "ROTATION_SLICES",
     "SLICES",
@@ -36,6 +37,7 @@ __all__ = [
     "part",
     "part_index",
     "part_mask",
+    "parts_dims",
     "split_parts",
 ]
 
@@ -142,6 +144,35 @@ def part(name: str) -> BodyPart:
         return PART_BY_NAME[name]
     except KeyError:
         raise KeyError(f"unknown body part {name!r}; expected one of {', '.join(PART_NAMES)}") from None
+
+
+#: Named groups of body-part tokens, for editing (keep the legs, regenerate the rest). ``root`` the token is the
+#: root orientation and the body shape; ``trajectory`` adds the root translation; ``lower_body`` keeps both, so
+#: kept legs keep the ground contact they had.
+PART_GROUPS: MappingProxyType[str, tuple[str, ...]] = MappingProxyType(
+    {
+        "lower_body": ("left_leg", "right_leg", "root", "trans"),
+        "upper_body": ("spine", "head", "left_arm", "right_arm", "left_hand", "right_hand"),
+        "legs": ("left_leg", "right_leg"),
+        "arms": ("left_arm", "right_arm"),
+        "hands": ("left_hand", "right_hand"),
+        "trajectory": ("root", "trans"),
+        "body": ("head", "spine", "left_arm", "right_arm", "left_leg", "right_leg", "root", "trans"),
+    }
+)
+
+
+def parts_dims(names: tuple[str, ...] | list[str]) -> tuple[int, ...]:
+    """Sorted frame dims of body-part tokens and :data:`PART_GROUPS` ``names`` (``KeyError`` naming an unknown one)."""
+    dims: set[int] = set()
+    for name in names:
+        members = PART_GROUPS.get(name, (name,))
+        for member in members:
+            if member not in PART_BY_NAME:
+                valid = ", ".join((*PART_NAMES, *PART_GROUPS))
+                raise KeyError(f"unknown body part {name!r}; expected one of {valid}")
+            dims.update(PART_BY_NAME[member].dims)
+    return tuple(sorted(dims))
 
 
 def part_index(name: str) -> torch.Tensor:

@@ -23,6 +23,17 @@ Inpaint = tuple[Tensor, Tensor]
 Progress = Callable[[int, int], None]
 
 
+class Correction(Protocol):
+    """Edits each ``x_0`` prediction before the step uses it: ``(x_t, x0_pred, index) -> x0``.
+
+    ``index`` is the schedule index (``num_steps - 1`` down to 0; at 0 the step returns ``x0`` itself, so what
+    the last call returns is the sample). Constraint imputation, projection and gradient guidance plug in here
+    (:mod:`motioncraft.generation.constraints`); a correction that needs gradients enables them itself.
+    """
+
+    def __call__(self, x_t: Tensor, x0: Tensor, index: int) -> Tensor: ...
+
+
 class Denoiser(Protocol):
     """Anything that predicts ``x_0`` from a noisy sample and its training timesteps."""
 
@@ -92,6 +103,7 @@ class Sampler(ABC):
         device: torch.device | str | None = None,
         dtype: torch.dtype | None = None,
         model_kwargs: Mapping[str, Any] | None = None,
+        correct: Correction | None = None,
     ) -> Tensor:
         """Run the reverse process from noise to a sample of ``shape`` (e.g. ``(B, F, 322)``).
 
@@ -101,6 +113,7 @@ class Sampler(ABC):
         ``dtype`` defaults to ``x_T``'s, else float32.
         ``inpaint=(known_x0, known_mask)`` keeps the known values: before every denoiser call they
         are replaced by ``q_sample(known_x0, t)``, and the result holds ``known_x0`` exactly there.
+        ``correct`` (a :class:`Correction`) edits every ``x_0`` prediction before the step uses it.
         """
         shape = tuple(int(s) for s in shape)
         if device is None:
@@ -128,6 +141,8 @@ class Sampler(ABC):
             x0 = denoiser(x, self.schedule.model_timesteps(t), **kwargs)
             if tuple(x0.shape) != shape:
                 raise ValueError(f"the denoiser returned shape {tuple(x0.shape)}, expected {shape}")
+            if correct is not None:
+                x0 = correct(x, x0, index)
             x = self.step(x, x0.to(dtype), index, gen)
             if progress is not None:
                 progress(done, total)

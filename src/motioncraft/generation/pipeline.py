@@ -39,6 +39,14 @@ from motioncraft.diffusion.guidance import (
 from motioncraft.diffusion.sampling import Denoiser, PinnedDenoiser
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.conditions import AudioInput, Condition, load_condition
+from motioncraft.generation.constraints import (
+    BatchCorrection,
+    Constraint,
+    ConstraintPlan,
+    WindowConstraint,
+    compile_constraints,
+    suggested_frames,
+)
 from motioncraft.generation.timeline import Segment, build_timeline, frame_spans
 from motioncraft.generation.windows import Window, plan_windows
 from motioncraft.motion.layout import FPS, FRAME_DIM
@@ -160,6 +168,7 @@ class MotionCraft:
         overlap: int | None = None,
         precision: str = "fp32",
         progress: Progress | None = None,
+        constraints: Sequence[Constraint] | None = None,
     ) -> Motion:
         """One motion from any mix of text (or a prompt timeline), speech, music and other modalities.
 
@@ -176,6 +185,9 @@ class MotionCraft:
         the end) is a :class:`ConfigError`.
         ``precision="bf16"`` runs the denoiser under bfloat16 autocast (faster on GPUs and CPUs with bf16
         units; slower on CPUs without them).
+        ``constraints`` (:mod:`motioncraft.generation.constraints`: keyframes, in-betweening, kept body parts,
+        root paths, joint targets) are honoured in every window; with an edit source and no ``seconds`` or
+        audio, the motion is as long as the source. The output's ``meta["constraints"]`` records them.
         """
         texts: list[str | None] = [text] if isinstance(text, str) or text is None else list(text)
         given: dict[str, AudioInput | Condition | None] = {"speech": speech, "music": music}
@@ -184,9 +196,13 @@ class MotionCraft:
                 raise ConfigError(f"{name} is given twice (as {name}= and in conditions=)")
             given[name] = value
         conditions = self._load_conditions(given)
+        if seconds is None and not conditions and constraints:
+            implied = suggested_frames(constraints)
+            seconds = None if implied is None else implied / FPS
         seconds = self._duration(seconds, conditions)
         segments = build_timeline(texts, None if at is None else [float(a) for a in at], seconds)
         num_frames = max(1, round(seconds * FPS))
+        plan = compile_constraints(constraints, num_frames) if constraints else None
         form = self._guidance_form(guidance_form)
         x = self._sample_long(
             [segments],
@@ -202,10 +218,15 @@ class MotionCraft:
             overlap=overlap,
             precision=precision,
             progress=progress,
+            constraint_plans=[plan],
         )[0]
-        return self._to_motion(
+        motion = self._to_motion(
             x, segments, conditions, seed=seed, steps=steps, sampler=sampler, precision=precision, guidance_form=form
         )
+        if plan is not None:
+            motion.meta["constraints"] = json.dumps(plan.described, sort_keys=True)
+            motion.meta["constraints_written_back"] = plan.written_back
+        return motion
 
     def generate_batch(
         self,
@@ -358,13 +379,17 @@ class MotionCraft:
         overlap,
         precision,
         progress,
+        constraint_plans: list[ConstraintPlan | None] | None = None,
     ) -> list[Tensor]:
         """Raw samples ``(F_i, 322)`` for each timeline, window by window.
 
         Each window is sampled in the model's own frame: its known frames (the overlap with what came before)
         are encoded relative to the first of them, and the result is decoded back to where they stood; the
-        first window starts at the ground-plane origin facing +Z.
+        first window starts at the ground-plane origin facing +Z, or where a timeline's ``constraint_plans``
+        place it.
         """
+        constraint_plans = constraint_plans or [None] * len(timelines)
+        constrained = any(p is not None for p in constraint_plans)
         autocast = self._autocast(precision)
         size = self._window_size(window, conditions)
         overlap = size // 4 if overlap is None else int(overlap)
@@ -384,11 +409,17 @@ class MotionCraft:
             length = max(w.length for w in wins)
             frame_mask = torch.zeros(len(wins), length, dtype=torch.bool, device=self.device)
             known = torch.zeros(len(wins), length, FRAME_DIM, device=self.device)
-            known_mask = torch.zeros(len(wins), length, 1, dtype=torch.bool, device=self.device)
+            known_mask = torch.zeros(
+                len(wins), length, FRAME_DIM if constrained else 1, dtype=torch.bool, device=self.device
+            )
             anchors = Anchor.identity(len(wins), device=self.device)
+            rows: list[WindowConstraint | None] = [None] * len(wins)
             for row, (i, w) in enumerate(zip(active, wins, strict=True)):
                 frame_mask[row, : w.length] = True
-                if w.known:
+                plan = constraint_plans[i]
+                if plan is not None:
+                    rows[row] = self._constrain_window(plan, w, outputs[i], anchors, row, known, known_mask)
+                elif w.known:
                     values, anchor = self.model.encode_motion(
                         outputs[i][None, w.start : w.start + w.known], self.model.present
                     )
@@ -402,7 +433,8 @@ class MotionCraft:
                 if progress is not None:
                     progress(base + done, total_steps)
 
-            inpaint = (known, known_mask) if any(w.known for w in wins) else None
+            inpaint = (known, known_mask) if bool(known_mask.any()) else None
+            correct = BatchCorrection(rows, [w.length for w in wins]) if any(rows) else None
             with autocast():
                 x = drive.sample(
                     denoiser,
@@ -411,11 +443,31 @@ class MotionCraft:
                     inpaint=inpaint,
                     device=self.device,
                     progress=step_progress,
+                    correct=correct,
                 ).float()
             x = self.model.decode_motion(x, anchors)
             for row, (i, w) in enumerate(zip(active, wins, strict=True)):
-                outputs[i][w.start + w.known : w.end] = x[row, w.known : w.length]
+                window_constraint = rows[row]
+                placed = x[row, : w.length]
+                if window_constraint is not None:
+                    placed = window_constraint.finish(placed)
+                outputs[i][w.start + w.known : w.end] = placed[w.known : w.length]
         return outputs
+
+    def _constrain_window(
+        self, plan: ConstraintPlan, w: Window, output: Tensor, anchors: Anchor, row: int, known: Tensor, mask: Tensor
+    ) -> WindowConstraint:
+        """Fill row ``row`` of the window's known values, mask and anchor from ``plan`` (and the overlap)."""
+        anchor = None
+        overlap = None
+        if w.known:
+            overlap = output[w.start : w.start + w.known]
+            _, anchor = self.model.encode_motion(overlap[None], self.model.present)
+        constraint = plan.window(w.start, w.length, w.known, anchor, self.model, self.model.present, overlap)
+        known[row, : w.length] = constraint.known
+        mask[row, : w.length] = constraint.mask
+        anchors.origin[row], anchors.yaw[row] = constraint.anchor.origin[0], constraint.anchor.yaw[0]
+        return constraint
 
     def _window_features(self, condition: Condition, wins: list[Window], length: int) -> tuple[Tensor, Tensor]:
         pieces = [condition.window(w.start, w.start + length, FPS) for w in wins]
