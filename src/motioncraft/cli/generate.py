@@ -104,6 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="bf16: bfloat16 autocast (faster on GPUs / CPUs with bf16 units; default fp32)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from motioncraft.cli.constraints import add_arguments
+
+    add_arguments(p)
     return p
 
 
@@ -145,6 +148,9 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
             "--prompts generates text-only motions; it cannot be combined with --text, --timeline or audio"
         )
     texts, at = _timeline(args)
+    constraints = _constraints(args)
+    if constraints and args.prompts:
+        raise ConfigError("constraints apply to one motion; they cannot be combined with --prompts")
     extra = _conditions(args.cond)
     for source in (args.speech, args.music, *extra.values()):
         if source is not None and not Path(source).exists():
@@ -188,6 +194,7 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
                 scales=scales or None,
                 precision=args.precision,
                 progress=progress,
+                constraints=constraints or None,
             )
             named = [(args.name, motion)]
 
@@ -227,6 +234,22 @@ def _timeline(args: argparse.Namespace) -> tuple[list[str] | None, list[float] |
     if at is not None and not args.text:
         raise ConfigError("--at needs one --text per start time")
     return args.text, at
+
+
+def _constraints(args: argparse.Namespace) -> list[Any]:
+    from motioncraft.cli.constraints import check_entries, from_args
+
+    extra = None
+    if args.timeline and Path(args.timeline).suffix.lower() in {".json", ".yaml", ".yml"}:
+        import yaml
+
+        try:  # read_timeline already accepted the file
+            data = yaml.safe_load(Path(args.timeline).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, yaml.YAMLError):
+            data = None
+        if isinstance(data, dict) and "constraints" in data:
+            extra = check_entries(data["constraints"], Path(args.timeline))
+    return from_args(args, extra, Path(args.timeline) if extra else None)
 
 
 def _read_prompts(path: str) -> list[str]:
@@ -290,6 +313,7 @@ def _sidecar(
         "files": written,
         "inputs": provenance.get("conditions", {}),
         "timeline": provenance.get("timeline", []),
+        "constraints": json.loads(str(motion.meta.get("constraints", "[]"))),
         "checkpoints": {
             "model": provenance.get("model"),
             "backbone_id": provenance.get("backbone_id"),

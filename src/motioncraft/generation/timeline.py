@@ -1,7 +1,8 @@
 """Prompt timelines: several captions, each from a start time on, generated as one continuous motion.
 
 ``--text "a person walks forward" --text "then sits down" --at 0,4`` or a timeline file, either
-YAML/JSON (``[{at: 0, text: ...}, ...]``) or plain text with one ``SECONDS<TAB or space>caption`` per line.
+YAML/JSON (``[{at: 0, text: ...}, ...]``, or ``{timeline: [...], constraints: [...]}`` with the constraints
+``motioncraft generate`` reads, README "Edit and constrain") or plain text with one ``SECONDS<TAB or space>caption`` per line.
 """
 
 from __future__ import annotations
@@ -98,6 +99,8 @@ def read_timeline(path: str | Path) -> tuple[list[str], list[float]]:
             data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
         except (json.JSONDecodeError, yaml.YAMLError) as exc:
             raise InputFileError(f"invalid timeline ({str(exc).splitlines()[0]})", path=path) from None
+        if isinstance(data, dict) and "timeline" in data:  # {timeline: [...], constraints: [...]}
+            data = data["timeline"]
         if not isinstance(data, list) or not all(isinstance(d, dict) and {"at", "text"} <= set(d) for d in data):
             raise InputFileError("a timeline must be a list of {at: SECONDS, text: CAPTION} entries", path=path)
         try:

@@ -1,0 +1,208 @@
+"""Training-free constraints on a tiny model: every type honoured, across windows, and every bad one refused."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+import torch
+
+from motioncraft.diffusion import GaussianDiffusion
+from motioncraft.errors import ConfigError
+from motioncraft.generation import MotionCraft
+from motioncraft.generation.constraints import (
+    Inbetween,
+    JointTarget,
+    KeepParts,
+    Keyframes,
+    RootPath,
+    compile_constraints,
+)
+from motioncraft.motion.layout import FRAME_DIM, SLICES, parts_dims
+from motioncraft.motion.motion import Motion
+from motioncraft.motion.representation import MotionRepresentation
+from motioncraft.skeleton.fk import joint_positions
+from motioncraft.skeleton.kinematic_tree import JOINT_INDEX
+
+STEPS = 4
+TX, TZ = SLICES["trans"].start, SLICES["trans"].start + 2
+
+
+@pytest.fixture(scope="module")
+def pipe() -> MotionCraft:
+    """A tiny random model with the default representation (canonical windows, root velocity) and real stats."""
+    from motioncraft.models.config import BackboneConfig
+    from motioncraft.models.text_to_motion import TextToMotionModel
+
+    torch.manual_seed(0)
+    config = BackboneConfig.named(
+        "tiny", num_layers=1, part_dim=16, ff_dim=32, num_heads=2, moe_placement="none", max_frames=32
+    )
+    text = {"backend": {"name": "minilm"}, "width": 32, "num_layers": 1, "num_heads": 2, "dropout": 0.0, "ff_dim": 64}
+    model = TextToMotionModel(config, text, MotionRepresentation(canonical=True, root="velocity"))
+    std = torch.full((FRAME_DIM,), 0.3)
+    std[[TX, TZ]] = 0.02
+    model.set_statistics(torch.zeros(FRAME_DIM), std)
+    return MotionCraft(model, diffusion=GaussianDiffusion(num_steps=100))
+
+
+def source_motion(frames: int, seed: int = 0) -> Motion:
+    """A smooth walk somewhere off the origin, turned, with moving limbs."""
+    g = torch.Generator().manual_seed(seed)
+    t = torch.arange(frames, dtype=torch.float32)[:, None] / 30.0
+    data = 0.3 * torch.sin(2 * math.pi * 0.7 * t + torch.rand(FRAME_DIM, generator=g) * 6.0)
+    data[:, SLICES["root_orient"]] = torch.tensor([0.0, 1.0, 0.0]) + 0.05 * data[:, SLICES["root_orient"]]
+    data[:, TX] = 1.5 + 0.8 * t[:, 0]
+    data[:, TX + 1] = 0.9 + 0.02 * data[:, TX + 1]
+    data[:, TZ] = -2.0 + 0.3 * t[:, 0]
+    data[:, SLICES["betas"]] = 0.0
+    return Motion(data)
+
+
+def test_keyframes_hold_at_their_frames_also_in_the_third_window(pipe):
+    source = source_motion(90)
+    frames = [0, 40, 75]  # window 32, overlap 8: frame 75 lies in the third window
+    out = pipe.generate(
+        "a person walks",
+        seconds=3.0,
+        steps=STEPS,
+        window=32,
+        overlap=8,
+        constraints=[Keyframes.from_motion(source, frames)],
+    )
+    err = (joint_positions(out.data[frames]) - joint_positions(source.data[frames])).norm(dim=-1)
+    assert float(err.max()) < 1e-4
+    assert float(out.meta["constraints_written_back"]) < 1e-3  # the sampler met them; writing back is rounding
+    free = (joint_positions(out.data[[20, 60]]) - joint_positions(source.data[[20, 60]])).norm(dim=-1)
+    assert float(free.mean()) > 1e-2  # the frames between are generated, not copied
+    assert json.loads(out.meta["constraints"])[0]["frames"] == frames
+
+
+def test_a_lone_keyframe_places_the_root_through_the_steps(pipe):
+    source = source_motion(60)
+    out = pipe.generate(
+        "a person walks",
+        seconds=2.0,
+        steps=STEPS,
+        window=32,
+        overlap=8,
+        constraints=[Keyframes.from_motion(source, [50])],
+    )
+    assert float((out.data[50] - source.data[50]).abs().max()) < 1e-5
+    assert float(out.meta["constraints_written_back"]) < 1e-3
+
+
+def test_kept_parts_equal_the_source_after_the_round_trip(pipe):
+    source = source_motion(70, seed=1)
+    out = pipe.generate(
+        "a person waves", steps=STEPS, window=32, overlap=8, constraints=[KeepParts(source, ("lower_body",))]
+    )
+    assert out.num_frames == 70  # as long as the source
+    kept = list(parts_dims(["lower_body"]))
+    present = out.present.nonzero()[:, 0].tolist()
+    kept = [d for d in kept if d in present]
+    assert float((out.data[:, kept] - source.data[:, kept]).abs().max()) <= 1e-5
+    arms = list(parts_dims(["arms"]))
+    assert float((out.data[:, arms] - source.data[:, arms]).abs().mean()) > 1e-2
+
+
+def test_inbetweening_keeps_both_clips(pipe):
+    source = source_motion(80, seed=2)
+    start, end = Motion(source.data[:10].clone()), Motion(source.data[-12:].clone())
+    out = pipe.generate(
+        "a person walks", seconds=80 / 30, steps=STEPS, window=32, overlap=8, constraints=[Inbetween(start, end)]
+    )
+    assert float((out.data[:10] - start.data).abs().max()) < 1e-5
+    assert float((out.data[-12:] - end.data).abs().max()) < 1e-5
+
+
+def test_a_sparse_root_path_is_followed_exactly(pipe):
+    frames = [0, 15, 30, 45, 59]
+    points = torch.tensor([[0.5 * i, 0.2 * i * i] for i in range(len(frames))])
+    out = pipe.generate(
+        "a person walks", seconds=2.0, steps=STEPS, window=32, overlap=8, constraints=[RootPath(points, frames)]
+    )
+    assert float((out.data[frames][:, [TX, TZ]] - points).norm(dim=-1).max()) < 1e-4
+
+
+def test_path_headings_are_met(pipe):
+    from motioncraft.motion.representation import heading
+
+    frames, headings = [0, 20, 40], torch.tensor([0.5, 1.5, -2.0])
+    points = torch.tensor([[0.0, 0.0], [0.3, 0.5], [0.8, 0.7]])
+    out = pipe.generate(
+        "a person walks",
+        seconds=1.5,
+        steps=STEPS,
+        window=32,
+        overlap=8,
+        constraints=[RootPath(points, frames, headings)],
+    )
+    got = heading(out.data[frames][:, SLICES["root_orient"]])
+    diff = torch.remainder(got - headings + math.pi, 2 * math.pi) - math.pi
+    assert float(diff.abs().max()) < 1e-3
+
+
+def test_joint_target_guidance_reduces_the_error(pipe):
+    source = source_motion(45, seed=3)
+    goal = joint_positions(source.data[30])[JOINT_INDEX["right_wrist"]]
+    start = Keyframes.from_motion(source, [0])
+    plain = pipe.generate("a person reaches", seconds=1.5, steps=STEPS, seed=1, constraints=[start])
+    guided = pipe.generate(
+        "a person reaches",
+        seconds=1.5,
+        steps=STEPS,
+        seed=1,
+        constraints=[start, JointTarget("right_wrist", 1.0, goal.tolist())],
+    )
+
+    def err(m):
+        return float((joint_positions(m.data[30])[JOINT_INDEX["right_wrist"]] - goal).norm())
+
+    assert err(guided) < 0.1 and err(guided) < 0.5 * err(plain)
+
+
+def test_no_constraint_leaves_the_plain_path_unchanged(pipe):
+    a = pipe.generate("a person walks", seconds=1.5, steps=STEPS, seed=5, window=32, overlap=8)
+    b = pipe.generate("a person walks", seconds=1.5, steps=STEPS, seed=5, window=32, overlap=8, constraints=[])
+    assert torch.equal(a.data, b.data) and "constraints" not in a.meta
+
+
+@pytest.mark.parametrize(
+    ("constraint", "match"),
+    [
+        (lambda s: Keyframes.from_motion(s, [80]), "beyond the end of the keyframe motion"),
+        (lambda s: Keyframes(Motion(s.data[:1].clone()), [70]), "beyond the end of the motion"),
+        (lambda s: Keyframes.from_motion(s, [3], parts=("tail",)), "unknown body part 'tail'"),
+        (lambda s: KeepParts(s, ("wings",)), "unknown body part 'wings'"),
+        (lambda s: JointTarget("left_antenna", 0.5, (0, 1, 0)), "unknown joint 'left_antenna'"),
+        (lambda s: JointTarget("left_wrist", 9.0, (0, 1, 0)), "beyond the end"),
+        (lambda s: RootPath(torch.tensor([[0.0, float("nan")]]), [3]), "non-finite"),
+        (lambda s: RootPath(torch.zeros(2, 3), [3, 4]), r"one \(x, z\) point per frame"),
+    ],
+)
+def test_bad_constraints_are_one_clear_error(constraint, match):
+    source = source_motion(60)
+    with pytest.raises(ConfigError, match=match):
+        compile_constraints([constraint(source)], 60)
+
+
+def test_contradictory_constraints_on_one_frame_are_refused():
+    a, b = source_motion(60, seed=0), source_motion(60, seed=1)
+    with pytest.raises(ConfigError, match="contradictory constraints on frame 10"):
+        compile_constraints([Keyframes.from_motion(a, [10]), Keyframes.from_motion(b, [10])], 60)
+    with pytest.raises(ConfigError, match="contradictory constraints on frame 5"):
+        compile_constraints([Keyframes.from_motion(a, [5]), RootPath(torch.tensor([[9.0, 9.0]]), [5])], 60)
+    far = (joint_positions(a.data[5])[JOINT_INDEX["left_wrist"]] + 1.0).tolist()
+    with pytest.raises(ConfigError, match="contradictory constraints on frame 15"):
+        compile_constraints([Keyframes.from_motion(a, [15]), JointTarget("left_wrist", 0.5, far)], 60)
+    # the same values twice agree
+    compile_constraints([Keyframes.from_motion(a, [10]), Keyframes.from_motion(a, [10])], 60)
+
+
+def test_part_groups_cover_their_members():
+    assert set(parts_dims(["lower_body"])) == set(parts_dims(["left_leg", "right_leg", "root", "trans"]))
+    assert set(parts_dims(["upper_body"])).isdisjoint(parts_dims(["lower_body"]))
+    with pytest.raises(KeyError, match="lower_body"):
+        parts_dims(["nose"])
