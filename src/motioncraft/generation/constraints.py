@@ -50,6 +50,10 @@ _AGREE_JOINT = 0.01
 #: joint-target guidance: gradient steps per sampling step (more on the last, whose x0 is the sample), step
 #: size (normalised units), temporal smoothing of the update (frames)
 _GUIDE_ITERS, _GUIDE_FINAL_ITERS, _GUIDE_LR, _GUIDE_SIGMA = 8, 40, 0.05, 2.0
+#: a path's first leg gives the first window's heading once it is this long (m)
+_LEG = 0.2
+#: an imputed value's correction fades out over this many free frames either side
+_TAPER = 10
 #: a heading correction tapers to 0 over this many frames either side
 _HEADING_TAPER = 8
 
@@ -231,13 +235,21 @@ class ConstraintPlan:
     written_back: float = 0.0
 
     def first_yaw(self) -> float:
-        """The first window's heading: the earliest keyed root orientation's, else the earliest path heading, else 0."""
+        """The first window's heading: the earliest keyed root orientation's or path heading, else the direction
+        of the path's first leg (the model walks forward along +Z in its own frame), else 0."""
         keyed = self.mask[:, _ORIENT].all(-1).nonzero()
         frames = [(int(keyed[0, 0]), float(heading(self.values[int(keyed[0, 0]), _ORIENT])))] if len(keyed) else []
         if self.headings:
             f = min(self.headings)
             frames.append((f, self.headings[f]))
-        return min(frames)[1] if frames else 0.0
+        if frames:
+            return min(frames)[1]
+        points = [self.positions[f] for f in sorted(self.positions)]
+        for x, z in points[1:]:
+            dx, dz = x - points[0][0], z - points[0][1]
+            if math.hypot(dx, dz) > _LEG:
+                return math.atan2(dx, dz)
+        return 0.0
 
     def window(
         self,
@@ -461,6 +473,8 @@ class WindowConstraint:
         n = min(length, self.known.shape[0])
         out = x0.clone()
         out[:n] = torch.where(self.mask[:n], self.known[:n].to(x0.dtype), x0[:n])
+        if bool(self.mask[:n].any()):
+            out[:n] = out[:n] + self._taper(x0[:n])
         if self.joints:
             out[:n] = self._guide(out[:n], _GUIDE_FINAL_ITERS if index == 0 else _GUIDE_ITERS)
         if self.headings:
@@ -468,6 +482,29 @@ class WindowConstraint:
         if self.targets:
             out[:n] = self._project(out[:n])
         return out
+
+    # imputed values: carry their correction (known - predicted) into the free frames nearby, fading out, so that
+    # the frames next to a keyframe move with it instead of leaving a jump at the seam
+    def _taper(self, x0: Tensor) -> Tensor:
+        n = x0.shape[0]
+        mask = self.mask[:n]
+        residual = torch.where(mask, self.known[:n].to(x0.dtype) - x0, torch.zeros_like(x0))
+        frames = torch.arange(n, device=x0.device)
+        keyed = mask.any(-1)
+        big = n + _TAPER + 1
+        # nearest keyed frame on either side of every frame
+        left = torch.where(keyed, frames, torch.full_like(frames, -big)).cummax(0).values
+        right = torch.where(keyed, frames, torch.full_like(frames, 2 * big)).flip(0).cummin(0).values.flip(0)
+        weights = []
+        for side in (left, right):
+            distance = (frames - side).abs()
+            weight = (1.0 - distance.to(x0.dtype) / (_TAPER + 1)).clamp_min(0.0)
+            weights.append(weight * ((side >= 0) & (side < n) & ~keyed))
+        total = (weights[0] + weights[1]).clamp_min(1.0)  # between two close keyed frames: a blend of both
+        out = torch.zeros_like(x0)
+        for side, weight in zip((left, right), weights, strict=True):
+            out += (weight / total)[:, None] * residual[side.clamp(0, n - 1)]
+        return out * self.free[:n]
 
     # ground-plane positions: spread each segment's missing displacement over its free steps
     def _project(self, x: Tensor) -> Tensor:
