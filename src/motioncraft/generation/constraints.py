@@ -251,6 +251,25 @@ class ConstraintPlan:
                 return math.atan2(dx, dz)
         return 0.0
 
+    def _look_ahead(
+        self, start: int, end: int, targets: dict[int, tuple[float, float]], anchor: Anchor
+    ) -> tuple[float, float] | None:
+        """A root position for a window's last frame when a constraint lies beyond the window: on the straight
+        line from the window's last constrained position (else its first frame, at ``anchor``) to the next one.
+        Without it a later window would have to reach the constraint from frames already fixed, in a jump."""
+        hints = _hint_positions(self)
+        after = [f for f in hints if f >= end]
+        if end >= self.num_frames or not after:
+            return None
+        f_next = min(after)
+        if targets:
+            f_last, p_last = start + max(targets), targets[max(targets)]
+        else:
+            f_last, p_last = start, (float(anchor.origin[0, 0]), float(anchor.origin[0, 2]))
+        w = (end - 1 - f_last) / max(f_next - f_last, 1)
+        p_next = hints[f_next]
+        return (p_last[0] + w * (p_next[0] - p_last[0]), p_last[1] + w * (p_next[1] - p_last[1]))
+
     def window(
         self,
         start: int,
@@ -285,10 +304,13 @@ class ConstraintPlan:
             model_mask[0, dim] = False
         targets = {f - start: p for f, p in self.positions.items() if start + known <= f < end}
         if floating and targets:
-            ref = min(targets)
+            ref: int | None = min(targets)
         else:
             ref = None
             floating = False
+        ahead = self._look_ahead(start, end, targets, anchor)
+        if ahead is not None and length - 1 not in targets and length - 1 >= known:
+            targets[length - 1] = ahead
         origin = anchor.origin[0]
         yaw = float(anchor.yaw[0])
         local = {}
@@ -314,6 +336,13 @@ class ConstraintPlan:
             known_frames=known,
             plan=self,
         )
+
+
+def _hint_positions(plan: ConstraintPlan) -> dict[int, tuple[float, float]]:
+    """Where the root should be heading: its constrained positions, and a joint target's ground-plane point."""
+    hints = {f: (p[0], p[2]) for f, _, p in plan.joints}
+    hints.update(plan.positions)
+    return hints
 
 
 def compile_constraints(constraints: Sequence[Constraint], num_frames: int) -> ConstraintPlan:
@@ -409,12 +438,24 @@ def compile_constraints(constraints: Sequence[Constraint], num_frames: int) -> C
                     f"joint target {c.joint}@{c.seconds}: beyond the end of the motion ({num_frames / FPS:.2f} s)"
                 )
             for g, j, p in plan.joints:
-                if g == f and j == JOINT_INDEX[c.joint] and max(abs(a - b) for a, b in zip(p, pos, strict=True)) > _AGREE:
+                if (
+                    g == f
+                    and j == JOINT_INDEX[c.joint]
+                    and max(abs(a - b) for a, b in zip(p, pos, strict=True)) > _AGREE
+                ):
                     raise ConfigError(f"contradictory constraints on frame {f}: two targets for {c.joint}")
             plan.joints.append((f, JOINT_INDEX[c.joint], pos))  # type: ignore[arg-type]
         else:
             raise ConfigError(f"not a constraint: {c!r}")
         plan.described.append(c.describe())
+    # the body shape is one per motion: keyed betas that all agree hold on every frame (files store one shape)
+    betas = list(range(SLICES["betas"].start, SLICES["betas"].stop))
+    shaped = mask[:, betas].all(-1)
+    if bool(shaped.any()):
+        first = values[int(shaped.nonzero()[0, 0]), betas]
+        if bool(((values[shaped][:, betas] - first).abs() <= _AGREE).all()):
+            values[:, betas] = first
+            mask[:, betas] = True
     # keyed root x/z (whole-body keyframes, clips, a kept trajectory) are positions too
     keyed = (mask[:, _TX] & mask[:, _TZ]).nonzero()[:, 0].tolist()
     for f in keyed:
@@ -583,7 +624,8 @@ class WindowConstraint:
         with torch.enable_grad(), torch.autocast(x.device.type, enabled=False):
             for _ in range(iterations):
                 delta = torch.nn.functional.conv1d(z.T[:, None], kernel[None, None], padding=radius)[:, 0].T * free
-                raw = self.world(base + delta)
+                moved = base + delta
+                raw = self.world(self._project(moved) if self.targets else moved)  # the path holds
                 at = joint_positions(raw[frames])[torch.arange(len(frames)), joints]
                 loss = (at - goal).square().sum()
                 optimizer.zero_grad()
