@@ -206,3 +206,18 @@ def test_part_groups_cover_their_members():
     assert set(parts_dims(["upper_body"])).isdisjoint(parts_dims(["lower_body"]))
     with pytest.raises(KeyError, match="lower_body"):
         parts_dims(["nose"])
+
+
+def test_a_target_just_past_a_window_overlap_is_reached_without_a_jump(pipe):
+    # window 32, overlap 8: frame 32 is the first new frame of the second window, whose frames 24..31 are fixed
+    out = pipe.generate(
+        "a person walks",
+        seconds=2.0,
+        steps=STEPS,
+        window=32,
+        overlap=8,
+        constraints=[RootPath(torch.tensor([[3.0, 0.0]]), [32])],
+    )
+    assert float((out.data[32, [TX, TZ]] - torch.tensor([3.0, 0.0])).norm()) < 1e-4
+    steps = out.data[1:, [TX, TZ]] - out.data[:-1, [TX, TZ]]
+    assert float(steps.norm(dim=-1).max()) < 0.5  # spread over the first window, not one 3 m jump
