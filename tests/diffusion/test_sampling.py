@@ -110,3 +110,15 @@ def test_pinned_values_hold_at_every_step_and_in_the_sample(diffusion, oracle):
     torch.testing.assert_close(sample[..., ::2], free[..., ::2])  # values are independent here: the rest is as before
     with pytest.raises(ValueError, match="bool"):
         PinnedDenoiser(denoiser, mask.float())
+
+
+def test_a_correction_edits_every_x0_and_its_last_return_is_the_sample(diffusion, oracle):
+    seen = []
+
+    def correct(x_t, x0, index):
+        seen.append(index)
+        return torch.full_like(x0, 0.25)
+
+    x = DDIMSampler(diffusion, num_steps=5).sample(oracle, (1, 4, 3), generator=0, correct=correct)
+    assert seen == [4, 3, 2, 1, 0]
+    assert torch.allclose(x, torch.full_like(x, 0.25))
