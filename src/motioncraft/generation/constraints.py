@@ -531,7 +531,7 @@ class WindowConstraint:
         mask = self.mask[:n]
         residual = torch.where(mask, self.known[:n].to(x0.dtype) - x0, torch.zeros_like(x0))
         frames = torch.arange(n, device=x0.device)
-        keyed = mask.any(-1)
+        keyed = (mask & ~mask.all(0)).any(-1)  # values known on every frame (a body shape) key no frame
         big = n + _TAPER + 1
         # nearest keyed frame on either side of every frame
         left = torch.where(keyed, frames, torch.full_like(frames, -big)).cummax(0).values
