@@ -39,6 +39,14 @@ from motioncraft.diffusion.guidance import (
 from motioncraft.diffusion.sampling import Denoiser, PinnedDenoiser
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.conditions import AudioInput, Condition, load_condition
+from motioncraft.generation.constraints import (
+    BatchCorrection,
+    Constraint,
+    ConstraintPlan,
+    WindowConstraint,
+    compile_constraints,
+    suggested_frames,
+)
 from motioncraft.generation.timeline import Segment, build_timeline, frame_spans
 from motioncraft.generation.windows import Window, plan_windows
 from motioncraft.motion.layout import FPS, FRAME_DIM
@@ -161,6 +169,7 @@ class MotionCraft:
         precision: str = "fp32",
         progress: Progress | None = None,
         cleanup: str | None = None,
+        constraints: Sequence[Constraint] | None = None,
     ) -> Motion:
         """One motion from any mix of text (or a prompt timeline), speech, music and other modalities.
 
@@ -178,7 +187,11 @@ class MotionCraft:
         ``precision="bf16"`` runs the denoiser under bfloat16 autocast (faster on GPUs and CPUs with bf16
         units; slower on CPUs without them).
         ``cleanup="feet"`` post-processes the sampled motion with :func:`motioncraft.cleanup_feet` (foot sliding
-        removed by leg IK; recorded as ``meta["cleanup"]``).
+        removed by leg IK; recorded as ``meta["cleanup"]``); it runs after the constraints, so it may move the
+        legs of a kept ``lower_body``.
+        ``constraints`` (:mod:`motioncraft.generation.constraints`: keyframes, in-betweening, kept body parts,
+        root paths, joint targets) are honoured in every window; with an edit source and no ``seconds`` or
+        audio, the motion is as long as the source. The output's ``meta["constraints"]`` records them.
         """
         _check_cleanup(cleanup)
         texts: list[str | None] = [text] if isinstance(text, str) or text is None else list(text)
@@ -188,9 +201,13 @@ class MotionCraft:
                 raise ConfigError(f"{name} is given twice (as {name}= and in conditions=)")
             given[name] = value
         conditions = self._load_conditions(given)
+        if seconds is None and not conditions and constraints:
+            implied = suggested_frames(constraints)
+            seconds = None if implied is None else implied / FPS
         seconds = self._duration(seconds, conditions)
         segments = build_timeline(texts, None if at is None else [float(a) for a in at], seconds)
         num_frames = max(1, round(seconds * FPS))
+        plan = compile_constraints(constraints, num_frames) if constraints else None
         form = self._guidance_form(guidance_form)
         x = self._sample_long(
             [segments],
@@ -206,10 +223,14 @@ class MotionCraft:
             overlap=overlap,
             precision=precision,
             progress=progress,
+            constraint_plans=[plan],
         )[0]
         motion = self._to_motion(
             x, segments, conditions, seed=seed, steps=steps, sampler=sampler, precision=precision, guidance_form=form
         )
+        if plan is not None:
+            motion.meta["constraints"] = json.dumps(plan.described, sort_keys=True)
+            motion.meta["constraints_written_back"] = plan.written_back
         return _cleaned(motion, cleanup)
 
     def generate_batch(
@@ -424,13 +445,17 @@ class MotionCraft:
         overlap,
         precision,
         progress,
+        constraint_plans: list[ConstraintPlan | None] | None = None,
     ) -> list[Tensor]:
         """Raw samples ``(F_i, 322)`` for each timeline, window by window.
 
         Each window is sampled in the model's own frame: its known frames (the overlap with what came before)
         are encoded relative to the first of them, and the result is decoded back to where they stood; the
-        first window starts at the ground-plane origin facing +Z.
+        first window starts at the ground-plane origin facing +Z, or where a timeline's ``constraint_plans``
+        place it.
         """
+        constraint_plans = constraint_plans or [None] * len(timelines)
+        constrained = any(p is not None for p in constraint_plans)
         autocast = self._autocast(precision)
         size = self._window_size(window, conditions)
         overlap = size // 4 if overlap is None else int(overlap)
@@ -448,28 +473,53 @@ class MotionCraft:
             wins = [plans[i][r] for i in active]
             captions = [timelines[i][w.segment].text for i, w in zip(active, wins, strict=True)]
             length = max(w.length for w in wins)
-            knowns = [outputs[i][w.start : w.start + w.known] for i, w in zip(active, wins, strict=True)]
+            lengths = [w.length for w in wins]
+            rows: list[WindowConstraint | None] = [None] * len(wins)
+            if constrained:
+                frame_mask = torch.zeros(len(wins), length, dtype=torch.bool, device=self.device)
+                known = torch.zeros(len(wins), length, FRAME_DIM, device=self.device)
+                known_mask = torch.zeros(len(wins), length, FRAME_DIM, dtype=torch.bool, device=self.device)
+                anchors = Anchor.identity(len(wins), device=self.device)
+                for row, (i, w) in enumerate(zip(active, wins, strict=True)):
+                    frame_mask[row, : w.length] = True
+                    plan = constraint_plans[i]
+                    if plan is not None:
+                        rows[row] = self._constrain_window(plan, w, outputs[i], anchors, row, known, known_mask)
+                    elif w.known:
+                        values, anchor = self.model.encode_motion(
+                            outputs[i][None, w.start : w.start + w.known], self.model.present
+                        )
+                        known[row, : w.known] = values[0]
+                        known_mask[row, : w.known] = True
+                        anchors.origin[row], anchors.yaw[row] = anchor.origin[0], anchor.yaw[0]
+            else:
+                knowns = [outputs[i][w.start : w.start + w.known] for i, w in zip(active, wins, strict=True)]
+                frame_mask, known, known_mask, anchors = self._window_inputs(lengths, knowns)
             conds = {m: self._window_features(c, wins, length) for m, c in conditions.items()}
 
             def step_progress(done: int, _total: int, base: int = r * drive.num_steps) -> None:
                 if progress is not None:
                     progress(base + done, total_steps)
 
-            x = self._sample_windows(
+            x = self._sample_prepared(
                 drive,
                 generator,
                 captions,
-                [w.length for w in wins],
-                knowns,
+                (frame_mask, known, known_mask, anchors),
                 conds,
                 guidance=guidance,
                 guidance_form=guidance_form,
                 scales=scales,
                 autocast=autocast,
                 progress=step_progress,
+                correct=BatchCorrection(rows, lengths) if any(rows) else None,
             )
             for row, (i, w) in enumerate(zip(active, wins, strict=True)):
-                outputs[i][w.start + w.known : w.end] = x[row, w.known : w.length]
+                window_constraint = rows[row]
+                placed = x[row, : w.length]
+                if window_constraint is not None:
+                    placed = window_constraint.finish(placed)
+                outputs[i][w.start + w.known : w.end] = placed[w.known : w.length]
         return outputs
 
     @torch.no_grad()
@@ -494,6 +544,21 @@ class MotionCraft:
         ``knowns[b]`` (world-space frames from earlier windows): they are encoded relative to the first of
         them and the sample is decoded back to where they stood.
         """
+        return self._sample_prepared(
+            drive,
+            generator,
+            captions,
+            self._window_inputs(lengths, knowns),
+            conds,
+            guidance=guidance,
+            guidance_form=guidance_form,
+            scales=scales,
+            autocast=autocast,
+            progress=progress,
+        )
+
+    def _window_inputs(self, lengths: list[int], knowns: list[Tensor]) -> tuple[Tensor, Tensor, Tensor, Anchor]:
+        """Frame mask, known values and mask (model space) and anchors of windows whose known frames are ``knowns``."""
         length = max(lengths)
         frame_mask = torch.zeros(len(lengths), length, dtype=torch.bool, device=self.device)
         known = torch.zeros(len(lengths), length, FRAME_DIM, device=self.device)
@@ -506,18 +571,54 @@ class MotionCraft:
                 known[row, : frames.shape[0]] = values[0]
                 known_mask[row, : frames.shape[0]] = True
                 anchors.origin[row], anchors.yaw[row] = anchor.origin[0], anchor.yaw[0]
+        return frame_mask, known, known_mask, anchors
+
+    @torch.no_grad()
+    def _sample_prepared(
+        self,
+        drive: Any,
+        generator: torch.Generator,
+        captions: list[str | None],
+        inputs: tuple[Tensor, Tensor, Tensor, Anchor],
+        conds: dict[str, tuple[Tensor, Tensor]],
+        *,
+        guidance,
+        guidance_form,
+        scales,
+        autocast,
+        progress: Progress | None,
+        correct: Any = None,
+    ) -> Tensor:
+        """Sample windows from their :meth:`_window_inputs` (or constrained ones) and decode them to world space."""
+        frame_mask, known, known_mask, anchors = inputs
         denoiser = self._denoiser(captions, frame_mask, conds, guidance, guidance_form, scales)
-        inpaint = (known, known_mask) if any(k.shape[0] for k in knowns) else None
+        inpaint = (known, known_mask) if bool(known_mask.any()) else None
         with autocast():
             x = drive.sample(
                 denoiser,
-                (len(lengths), length, FRAME_DIM),
+                tuple(known.shape),
                 generator=generator,
                 inpaint=inpaint,
                 device=self.device,
                 progress=progress,
+                correct=correct,
             ).float()
         return self.model.decode_motion(x, anchors)
+
+    def _constrain_window(
+        self, plan: ConstraintPlan, w: Window, output: Tensor, anchors: Anchor, row: int, known: Tensor, mask: Tensor
+    ) -> WindowConstraint:
+        """Fill row ``row`` of the window's known values, mask and anchor from ``plan`` (and the overlap)."""
+        anchor = None
+        overlap = None
+        if w.known:
+            overlap = output[w.start : w.start + w.known]
+            _, anchor = self.model.encode_motion(overlap[None], self.model.present)
+        constraint = plan.window(w.start, w.length, w.known, anchor, self.model, self.model.present, overlap)
+        known[row, : w.length] = constraint.known
+        mask[row, : w.length] = constraint.mask
+        anchors.origin[row], anchors.yaw[row] = constraint.anchor.origin[0], constraint.anchor.yaw[0]
+        return constraint
 
     def _window_features(self, condition: Condition, wins: list[Window], length: int) -> tuple[Tensor, Tensor]:
         pieces = [condition.window(w.start, w.start + length, FPS) for w in wins]
