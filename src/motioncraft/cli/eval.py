@@ -40,7 +40,7 @@ def add_protocol_arguments(
         "--repeats", type=int, default=20, help="generation runs, each with its own seed (default 20, as the paper)"
     )
     group.add_argument("--steps", type=int, default=50, help="sampler steps (default 50)")
-    group.add_argument("--sampler", default="ddim", help="ddim (default) or ddpm")
+    group.add_argument("--sampler", default="ddim", help="ddim (default), ddpm or dpmpp (DPM-Solver++ 2M)")
     group.add_argument("--seed", type=int, default=0, help="seed of the first repeat; repeat r uses seed + r")
     group.add_argument("--batch-size", type=int, default=32, help="prompts per sampler call (default 32)")
     group.add_argument("--max-samples", type=int, default=None, help="score only the first N items of the split")

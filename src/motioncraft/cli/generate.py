@@ -36,6 +36,7 @@ FORMATS = {
 
 def build_parser() -> argparse.ArgumentParser:
     from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
+    from motioncraft.diffusion.samplers import SAMPLERS
 
     p = CommandParser(
         prog=f"{PROG} generate",
@@ -74,7 +75,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seconds", type=float, default=None, help="motion length (default: the audio's, or 6 s for text)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, default=50, help="sampling steps (default 50)")
-    p.add_argument("--sampler", default="ddim", choices=["ddim", "ddpm"])
+    p.add_argument(
+        "--sampler",
+        default="ddim",
+        choices=list(SAMPLERS),
+        help="ddim (default), ddpm (ancestral) or dpmpp (DPM-Solver++ 2M: the same quality in fewer steps)",
+    )
     p.add_argument("--guidance", default=None, help="per-condition weights, e.g. text=2.5,speech=2")
     p.add_argument(
         "--guidance-form",

@@ -21,6 +21,8 @@ from motioncraft.errors import ConfigError
 Inpaint = tuple[Tensor, Tensor]
 #: Called after each step as ``progress(steps_done, total_steps)``.
 Progress = Callable[[int, int], None]
+#: One reverse step ``(x_t, x0_pred, index, generator) -> x_{index-1}`` (see :meth:`Sampler.step`).
+Step = Callable[[Tensor, Tensor, int, "torch.Generator | None"], Tensor]
 
 
 class Denoiser(Protocol):
@@ -75,6 +77,14 @@ class Sampler(ABC):
     def step(self, x_t: Tensor, x0: Tensor, index: int, generator: torch.Generator | None) -> Tensor:
         """One reverse step from schedule index ``index`` to ``index - 1`` given the predicted ``x0``."""
 
+    def stepper(self) -> Step:
+        """The step function of one :meth:`sample` call; :meth:`step` unless overridden.
+
+        A multistep solver returns a fresh closure that keeps the earlier predictions of that call, so the
+        sampler itself holds no per-call state and one instance can serve several calls.
+        """
+        return self.step
+
     @property
     def num_steps(self) -> int:
         return self.schedule.num_steps
@@ -121,6 +131,7 @@ class Sampler(ABC):
         known = _check_inpaint(inpaint, x)
         kwargs = dict(model_kwargs or {})
         total = self.num_steps
+        step = self.stepper()
         for done, index in enumerate(range(total - 1, -1, -1), start=1):
             t = torch.full((shape[0],), index, dtype=torch.long, device=device)
             if known is not None:
@@ -128,7 +139,7 @@ class Sampler(ABC):
             x0 = denoiser(x, self.schedule.model_timesteps(t), **kwargs)
             if tuple(x0.shape) != shape:
                 raise ValueError(f"the denoiser returned shape {tuple(x0.shape)}, expected {shape}")
-            x = self.step(x, x0.to(dtype), index, gen)
+            x = step(x, x0.to(dtype), index, gen)
             if progress is not None:
                 progress(done, total)
         if known is not None:

@@ -28,7 +28,7 @@ from typing import Any, cast
 import torch
 from torch import Tensor
 
-from motioncraft.diffusion import ClassifierFreeGuidance, DDIMSampler, DDPMSampler, GaussianDiffusion
+from motioncraft.diffusion import ClassifierFreeGuidance, GaussianDiffusion
 from motioncraft.diffusion.guidance import (
     DEFAULT_GUIDANCE_FORM,
     GUIDANCE_FORMS,
@@ -36,7 +36,8 @@ from motioncraft.diffusion.guidance import (
     guidance_terms,
     motioncraft_guidance_schedule,
 )
-from motioncraft.diffusion.sampling import Denoiser, PinnedDenoiser
+from motioncraft.diffusion.samplers import make_sampler
+from motioncraft.diffusion.sampling import Denoiser, PinnedDenoiser, Sampler
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.conditions import AudioInput, Condition, load_condition
 from motioncraft.generation.timeline import Segment, build_timeline, frame_spans
@@ -330,16 +331,8 @@ class MotionCraft:
             return contextlib.nullcontext
         return lambda: torch.autocast(self.device.type, dtype=dtype)
 
-    def _sampler(self, sampler: str, steps: int):
-        samplers = {
-            "ddim": lambda: DDIMSampler(self.diffusion, num_steps=steps),
-            "ddpm": lambda: DDPMSampler(self.diffusion, num_steps=steps),
-        }
-        if sampler not in samplers:
-            raise ConfigError(f"unknown sampler {sampler!r}; expected one of {', '.join(samplers)}")
-        if not 1 <= steps <= self.diffusion.num_steps:
-            raise ConfigError(f"steps must be between 1 and {self.diffusion.num_steps}, got {steps}")
-        return samplers[sampler]()
+    def _sampler(self, sampler: str, steps: int) -> Sampler:
+        return make_sampler(sampler, self.diffusion, steps)
 
     @torch.no_grad()
     def _sample_long(
