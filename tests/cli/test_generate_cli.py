@@ -80,6 +80,18 @@ def test_generate_writes_every_format_and_a_reproducible_sidecar(tiny_model, tmp
     assert np.array_equal(np.load(out / "motion.npz")["poses"], np.load(again / "motion.npz")["poses"])
 
 
+def test_generate_sampler_flag_reaches_the_motion_and_the_sidecar(tiny_model, tmp_path, capsys):
+    base = ["--model", str(tiny_model), "--text", "a person waves", "--seconds", "1", "--steps", "3", "--no-progress"]
+    assert main([*base, "--sampler", "dpmpp", "--out", str(tmp_path / "dpmpp")]) == 0
+    assert main([*base, "--sampler", "ddim", "--out", str(tmp_path / "ddim")]) == 0
+    assert json.loads((tmp_path / "dpmpp" / "motion.json").read_text())["sampler"] == "dpmpp"
+    a, b = (np.load(tmp_path / name / "motion.npz")["poses"] for name in ("dpmpp", "ddim"))
+    assert np.isfinite(a).all() and not np.array_equal(a, b)
+    with pytest.raises(SystemExit):
+        main([*base, "--sampler", "euler", "--out", str(tmp_path / "bad")])
+    assert "dpmpp" in capsys.readouterr().err
+
+
 def test_timeline_and_batched_prompts(tiny_model, tmp_path):
     out = tmp_path / "timeline"
     assert (
@@ -356,14 +368,16 @@ def test_the_console_command_prints_one_line_and_exits_2(tiny_model, tmp_path):
 
 
 def test_text_generation_to_npz_skips_the_heavy_imports(tiny_model, tmp_path):
-    """The cold path of `generate` stays lean (benchmarks/bench_generate.py): transformers' model stack and
-    torch._dynamo (imported by roma, by a meta-device build, by torch.compile) each cost about a second."""
+    """The cold path of `generate` stays lean (benchmarks/bench_generate.py): transformers' model stack,
+    torch._dynamo (imported by roma, by a meta-device build, by torch.compile) and scipy.spatial each cost about
+    a second; the training and audio stacks are not needed either."""
     script = (
         "import sys\n"
         "from motioncraft.cli.main import main\n"
         f"code = main(['generate', '--model', {str(tiny_model)!r}, '--text', 'a person walks', '--seconds', '1',"
         f" '--steps', '1', '--no-progress', '--out', {str(tmp_path / 'out')!r}])\n"
-        "heavy = sorted(m for m in ('transformers', 'torch._dynamo', 'lightning', 'roma') if m in sys.modules)\n"
+        "heavy = sorted(m for m in ('transformers', 'torch._dynamo', 'lightning', 'roma', 'scipy.spatial',"
+        " 'torchmetrics', 'jsonargparse', 'librosa') if m in sys.modules)\n"
         "print('HEAVY', ','.join(heavy))\n"
         "sys.exit(code)\n"
     )

@@ -32,6 +32,25 @@ def test_text_generation_has_the_requested_length_and_is_reproducible(pipe):
     assert a.meta["seed"] == 3 and a.meta["steps"] == STEPS
 
 
+def test_dpmpp_sampler_is_reproducible_recorded_and_outpaints_long_motions(pipe):
+    a = pipe.generate("a person walks", seconds=5.0, seed=3, steps=STEPS, sampler="dpmpp")  # three windows
+    b = pipe.generate("a person walks", seconds=5.0, seed=3, steps=STEPS, sampler="dpmpp")
+    ddim = pipe.generate("a person walks", seconds=5.0, seed=3, steps=STEPS, sampler="ddim")
+    assert a.num_frames == 150 and torch.isfinite(a.data).all() and torch.equal(a.data, b.data)
+    assert a.meta["sampler"] == "dpmpp" and not torch.equal(a.data, ddim.data)
+    batch = pipe.generate_batch(["a person walks", "a person jumps"], seconds=1.0, seed=3, steps=STEPS, sampler="dpmpp")
+    assert [m.meta["sampler"] for m in batch] == ["dpmpp", "dpmpp"]
+
+
+def test_every_named_sampler_builds_over_the_requested_steps(pipe):
+    from motioncraft.diffusion import SAMPLERS
+
+    assert {"ddim", "ddpm", "dpmpp"} <= set(SAMPLERS)
+    for name, cls in SAMPLERS.items():
+        sampler = pipe._sampler(name, 7)
+        assert type(sampler) is cls and sampler.num_steps == 7
+
+
 def test_bf16_autocast_gives_fp32_motion_close_to_fp32(pipe):
     fp32 = pipe.generate("a person waves with the right hand", seconds=1.0, seed=3, steps=STEPS)
     bf16 = pipe.generate("a person waves with the right hand", seconds=1.0, seed=3, steps=STEPS, precision="bf16")

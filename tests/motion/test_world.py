@@ -32,6 +32,19 @@ def test_the_two_turns_are_the_quarter_turns_about_x() -> None:
     assert np.array_equal(np.array(Y_UP_TO_Z_UP) @ [0, 1, 0], [0, 0, 1])  # our up becomes AMASS's up
 
 
+def test_root_rotations_are_composed_as_scipy_composes_them() -> None:
+    gen = torch.Generator().manual_seed(0)
+    root = 2.0 * torch.randn(500, 3, generator=gen, dtype=torch.float64)
+    root[:10] *= (math.pi - 1e-9) / root[:10].norm(dim=-1, keepdim=True)  # near the half turn
+    root[10:20] *= 1e-9  # near the identity
+    root[20] = 0.0
+    data = torch.zeros(len(root), 1, layout.FRAME_DIM, dtype=torch.float64)
+    data[:, 0, layout.SLICES["root_orient"]] = root
+    turned = rotate_world(data, Y_UP_TO_Z_UP)[:, 0, layout.SLICES["root_orient"]]
+    expected = (Rotation.from_matrix(np.array(Y_UP_TO_Z_UP)) * Rotation.from_rotvec(root.numpy())).as_rotvec()
+    np.testing.assert_allclose(turned.numpy(), expected, rtol=0, atol=1e-12)
+
+
 def test_rotate_world_turns_every_joint_rigidly() -> None:
     motion = _moving()
     before = joint_positions(motion.data.double())

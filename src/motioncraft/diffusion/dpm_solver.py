@@ -18,6 +18,7 @@ undefined (``r = 0``), so that step is always first order — diffusers' ``lower
 from __future__ import annotations
 
 import math
+
 import torch
 from torch import Tensor
 
@@ -106,4 +107,3 @@ class DPMSolverSampler(Sampler):
             return self._first_order(x_t, corrected, index)
 
         return step
-

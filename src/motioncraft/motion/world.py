@@ -30,10 +30,11 @@ def rotate_world(data: torch.Tensor, rotation: torch.Tensor | tuple) -> torch.Te
     """``(..., F, 322)`` motion values in a world turned by the ``(3, 3)`` rotation matrix (module docstring).
 
     Computed in float64 and returned in ``data``'s dtype and device; ``data`` is not modified. The root
-    rotations are composed by scipy's ``Rotation`` (quaternions, shortest arc): scipy is a core dependency
-    and, unlike roma, does not import ``torch._dynamo``, so writing an AMASS file stays cheap.
+    rotations are composed by nanomanifold's ``SO3`` (quaternions, shortest arc; checked against scipy in the
+    tests): the SMPL-X rest pose (mannequin) imports it anyway, while roma imports ``torch._dynamo`` and scipy's
+    ``Rotation`` loads ``scipy.spatial`` (about a second each on a 2-core CPU), so writing an AMASS file stays cheap.
     """
-    from scipy.spatial.transform import Rotation
+    from nanomanifold import SO3
 
     from motioncraft.skeleton.rest_pose import rest_joints  # here: motioncraft.skeleton imports this package
 
@@ -43,8 +44,8 @@ def rotate_world(data: torch.Tensor, rotation: torch.Tensor | tuple) -> torch.Te
     world_pelvis = pelvis + out[..., SLICES["trans"]]
     out[..., SLICES["trans"]] = world_pelvis @ turn.T - pelvis
     root = out[..., SLICES["root_orient"]]
-    turned = Rotation.from_matrix(turn.cpu().numpy()) * Rotation.from_rotvec(root.reshape(-1, 3).cpu().numpy())
-    out[..., SLICES["root_orient"]] = torch.from_numpy(turned.as_rotvec()).to(out.device).reshape(root.shape)
+    turned = SO3.multiply(SO3.conversions.from_rotmat_to_quat(turn), SO3.conversions.from_axis_angle_to_quat(root))
+    out[..., SLICES["root_orient"]] = SO3.conversions.from_quat_to_axis_angle(turned)
     return out.to(data.dtype)
 
 
