@@ -1,12 +1,15 @@
 """End-to-end generation speed: a cold ``motioncraft generate`` of 10 s of motion, and where the time goes.
 
-    python benchmarks/bench_generate.py [--model DIR] [--seconds 10] [--steps 50] [--repeats 3]
+    python benchmarks/bench_generate.py [--model DIR] [--seconds 10] [--steps 50] [--sampler ddim] [--repeats 3]
 
 Without ``--model`` a Tiny model (4 layers, 12x64, MiniLM text stack; untrained weights have the same
 cost as trained ones) is written to a temporary folder. Prints:
 
 * the wall time of the cold command (a new process: imports, model load, text encoding, sampling,
   npz export), best of ``--repeats``, with ``--steps`` and with a fifth of them (the fastest option);
+* the cold command at the defaults (no ``--steps``/``--sampler``) against a cold ``python -c "import torch"``,
+  interleaved (torch, generate, torch, ...), the median of ``--repeats`` each and their ratio (issue #18's
+  target: at most 2x);
 * an in-process breakdown: ``import motioncraft`` and ``motioncraft --help``, model load, text
   encoding, sampling, export;
 * the sampling time with the documented speed options: fewer steps, ``precision="bf16"``, torch.compile.
@@ -20,6 +23,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -65,11 +69,22 @@ def cold_command(args: list[str], repeats: int) -> float:
     return timed(once, repeats)[0]
 
 
+def cold_against_torch(args: list[str], repeats: int) -> tuple[float, float]:
+    """Medians of a cold ``import torch`` and of the cold command ``args``, run alternately (a shared machine's
+    load then hits both alike)."""
+    torch_times, command_times = [], []
+    for _ in range(repeats):
+        torch_times.append(cold_command([sys.executable, "-c", "import torch"], 1))
+        command_times.append(cold_command(args, 1))
+    return statistics.median(torch_times), statistics.median(command_times)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--model", default=None, help="model bundle folder (default: a fresh Tiny model)")
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--steps", type=int, default=50)
+    parser.add_argument("--sampler", default="ddim", help="sampler of the --steps rows (default ddim)")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument(
         "--no-compile", action="store_true", help="skip the torch.compile measurement (slow first call)"
@@ -85,7 +100,7 @@ def main() -> None:
         t_help = cold_command([*exe, "--help"], args.repeats)
         t_torch = cold_command([sys.executable, "-c", "import torch"], args.repeats)
         out = tmp_path / "out"
-        gen = [
+        defaults = [
             *exe,
             "generate",
             "--model",
@@ -94,19 +109,20 @@ def main() -> None:
             prompt,
             "--seconds",
             str(args.seconds),
-            "--steps",
-            str(args.steps),
             "--format",
             "npz",
+            "--device",
+            "cpu",
             "--no-progress",
             "--overwrite",
             "--out",
             str(out),
         ]
+        gen = [*defaults, "--steps", str(args.steps), "--sampler", args.sampler]
         t_cold = cold_command(gen, args.repeats)
         fast_steps = max(1, args.steps // 5)
-        fast = [*gen[: gen.index("--steps") + 1], str(fast_steps), *gen[gen.index("--steps") + 2 :]]
-        t_cold_fast = cold_command(fast, args.repeats)
+        t_cold_fast = cold_command([*defaults, "--steps", str(fast_steps), "--sampler", args.sampler], args.repeats)
+        t_torch_median, t_default_median = cold_against_torch(defaults, args.repeats)
 
         import torch
 
@@ -127,7 +143,8 @@ def main() -> None:
             ("python -c 'import motioncraft' (cold process)", t_import),
             ("motioncraft --help (cold process)", t_help),
             (
-                f"motioncraft generate {args.seconds:g} s, {args.steps} guided DDIM steps (cold process, end to end)",
+                f"motioncraft generate {args.seconds:g} s, {args.steps} guided {args.sampler} steps (cold process, "
+                "end to end)",
                 t_cold,
             ),
             (f"motioncraft generate {args.seconds:g} s, --steps {fast_steps} (cold process, end to end)", t_cold_fast),
@@ -163,6 +180,11 @@ def main() -> None:
     print(f"{'what':<96} {'seconds':>8}")
     for name, value in rows:
         print(f"{name:<96} {value:8.2f}")
+    print(
+        f"cold generate {args.seconds:g} s at the defaults vs cold 'import torch', interleaved, median of "
+        f"{args.repeats}: {t_default_median:.2f} s / {t_torch_median:.2f} s = {t_default_median / t_torch_median:.2f}x"
+        " (target <= 2x)"
+    )
     rt = args.seconds / t_cold
     print(
         f"real-time factor of the cold command: {rt:.2f}x (target >= 1: {args.seconds:g} s of motion in <= {args.seconds:g} s)"

@@ -16,30 +16,40 @@ from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from motioncraft._lazy import lazy_exports
 from motioncraft.errors import ConfigError
-from motioncraft.export.bvh import BVH_UNITS, ROTATION_ORDERS, BvhMotion, BvhSkeleton, read_bvh, write_bvh
-from motioncraft.export.gltf import GltfMotion, export_gltf, read_gltf
 from motioncraft.io import check_output_path
 from motioncraft.motion.motion import Motion
 from motioncraft.motion.smplx_io import DEFAULT_CONVENTION
 
-__all__ = [
-    "BVH_UNITS",
-    "EXPORT_FORMATS",
-    "ROTATION_ORDERS",
-    "BvhMotion",
-    "BvhSkeleton",
-    "ExportFormat",
-    "GltfMotion",
-    "export_format_for",
-    "export_gltf",
-    "export_motion",
-    "read_bvh",
-    "read_gltf",
-    "write_bvh",
-]
+# the BVH and glTF modules load with their first use: writing npz (``motioncraft generate``'s default) skips them
+_LAZY = {
+    "BVH_UNITS": "motioncraft.export.bvh",
+    "ROTATION_ORDERS": "motioncraft.export.bvh",
+    "BvhMotion": "motioncraft.export.bvh",
+    "BvhSkeleton": "motioncraft.export.bvh",
+    "read_bvh": "motioncraft.export.bvh",
+    "write_bvh": "motioncraft.export.bvh",
+    "GltfMotion": "motioncraft.export.gltf",
+    "export_gltf": "motioncraft.export.gltf",
+    "read_gltf": "motioncraft.export.gltf",
+}
+
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.export.bvh import (  # noqa: F401
+        BVH_UNITS,
+        ROTATION_ORDERS,
+        BvhMotion,
+        BvhSkeleton,
+        read_bvh,
+        write_bvh,
+    )
+    from motioncraft.export.gltf import GltfMotion, export_gltf, read_gltf  # noqa: F401
+
+__all__ = sorted(["EXPORT_FORMATS", "ExportFormat", "export_format_for", "export_motion", *_LAZY])
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 @dataclass(frozen=True)
@@ -57,6 +67,18 @@ def _save_npz(convention: str, motion: Motion, path: Path, *, overwrite: bool = 
     return motion.save(path, convention, overwrite=overwrite)
 
 
+def _write_bvh(motion: Motion, path: Path, **options: Any) -> Path:
+    from motioncraft.export.bvh import write_bvh
+
+    return write_bvh(motion, path, **options)
+
+
+def _export_gltf(motion: Motion, path: Path, **options: Any) -> Path:
+    from motioncraft.export.gltf import export_gltf
+
+    return export_gltf(motion, path, **options)
+
+
 #: Format name -> how to write it. ``bvh`` accepts ``unit``, ``rotation_order`` and ``ground``; ``glb``/``gltf``
 #: accept ``mannequin`` (add the skinned wooden mannequin mesh).
 EXPORT_FORMATS: Mapping[str, ExportFormat] = MappingProxyType(
@@ -67,17 +89,20 @@ EXPORT_FORMATS: Mapping[str, ExportFormat] = MappingProxyType(
             ".npz", partial(_save_npz, "beat2"), "BEAT2 npz, Y up (poses 165, trans, expressions 100)"
         ),
         "bvh": ExportFormat(
-            ".bvh", write_bvh, "BVH, 55 SMPL-X joints incl. fingers, metres, Y up", ("unit", "rotation_order", "ground")
+            ".bvh",
+            _write_bvh,
+            "BVH, 55 SMPL-X joints incl. fingers, metres, Y up",
+            ("unit", "rotation_order", "ground"),
         ),
         "glb": ExportFormat(
             ".glb",
-            partial(export_gltf, fmt="glb"),
+            partial(_export_gltf, fmt="glb"),
             "glTF binary, animated 55-joint skeleton (+ mannequin mesh)",
             ("mannequin",),
         ),
         "gltf": ExportFormat(
             ".gltf",
-            partial(export_gltf, fmt="gltf"),
+            partial(_export_gltf, fmt="gltf"),
             "glTF JSON with embedded buffers, same content as glb",
             ("mannequin",),
         ),
