@@ -61,19 +61,28 @@ class BertConfig:
             raise ConfigError(f"incomplete BERT config: {exc}", path=path) from None
 
 
-class BertEncoder(nn.Module):
-    """BERT's embeddings and post-norm encoder layers: ``(N, L)`` ids and mask → ``(N, L, hidden)`` states."""
+def _embedding(rows: int, dim: int, initialise: bool) -> nn.Embedding:
+    # drawing the 30522-row word table's normal init is about half of the encoder's build time
+    return nn.Embedding(rows, dim) if initialise else nn.Embedding(rows, dim, _weight=torch.empty(rows, dim))
 
-    def __init__(self, config: BertConfig) -> None:
+
+class BertEncoder(nn.Module):
+    """BERT's embeddings and post-norm encoder layers: ``(N, L)`` ids and mask → ``(N, L, hidden)`` states.
+
+    ``initialise=False`` leaves the embedding tables uninitialised, for a build whose weights are loaded next.
+    """
+
+    def __init__(self, config: BertConfig, *, initialise: bool = True) -> None:
         super().__init__()
         if config.hidden_size % config.num_attention_heads:
             raise ConfigError(
                 f"hidden_size {config.hidden_size} is not divisible by {config.num_attention_heads} heads"
             )
         self.config = config
-        self.word_embeddings = nn.Embedding(config.vocab_size, config.hidden_size)
-        self.position_embeddings = nn.Embedding(config.max_position_embeddings, config.hidden_size)
-        self.token_type_embeddings = nn.Embedding(config.type_vocab_size, config.hidden_size)
+        self.word_embeddings, self.position_embeddings, self.token_type_embeddings = (
+            _embedding(rows, config.hidden_size, initialise)
+            for rows in (config.vocab_size, config.max_position_embeddings, config.type_vocab_size)
+        )
         self.embedding_norm = nn.LayerNorm(config.hidden_size, eps=config.layer_norm_eps)
         self.layers = nn.ModuleList(
             nn.TransformerEncoderLayer(
@@ -204,8 +213,8 @@ def load_bert(model_dir: Path) -> tuple[FastTokenizer, BertEncoder]:
         weights = load_file(str(weights_file))
     except (OSError, SafetensorError) as exc:
         raise ConfigError(f"cannot read the encoder weights: {exc}", path=weights_file) from None
-    # built on the CPU and overwritten (0.15 s): a meta-device build would import torch._dynamo (≈ 1 s)
-    encoder = BertEncoder(config)
+    # built on the CPU and overwritten: a meta-device build (to_empty) would import torch._dynamo (≈ 1 s)
+    encoder = BertEncoder(config, initialise=False)
     encoder.load_hf_state_dict(weights, source=weights_file)
     tokenizer = FastTokenizer(model_dir / "tokenizer.json", _tokenizer_window(model_dir, config))
     return tokenizer, encoder
