@@ -85,6 +85,11 @@ def test_generate_sampler_flag_reaches_the_motion_and_the_sidecar(tiny_model, tm
     assert main([*base, "--sampler", "dpmpp", "--out", str(tmp_path / "dpmpp")]) == 0
     assert main([*base, "--sampler", "ddim", "--out", str(tmp_path / "ddim")]) == 0
     assert json.loads((tmp_path / "dpmpp" / "motion.json").read_text())["sampler"] == "dpmpp"
+    from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS
+
+    assert main([*base[:-3], "--no-progress", "--out", str(tmp_path / "default")]) == 0  # no --steps, no --sampler
+    sidecar = json.loads((tmp_path / "default" / "motion.json").read_text())
+    assert (sidecar["sampler"], sidecar["steps"]) == (DEFAULT_SAMPLER, DEFAULT_STEPS)
     a, b = (np.load(tmp_path / name / "motion.npz")["poses"] for name in ("dpmpp", "ddim"))
     assert np.isfinite(a).all() and not np.array_equal(a, b)
     with pytest.raises(SystemExit):

@@ -43,7 +43,10 @@ def test_dpmpp_sampler_is_reproducible_recorded_and_outpaints_long_motions(pipe)
 
 
 def test_every_named_sampler_builds_over_the_requested_steps(pipe):
-    from motioncraft.diffusion import SAMPLERS
+    from motioncraft.diffusion import DEFAULT_SAMPLER, DEFAULT_STEPS, SAMPLERS
+
+    motion = pipe.generate("a person walks", seconds=0.5, seed=0)
+    assert (motion.meta["sampler"], motion.meta["steps"]) == (DEFAULT_SAMPLER, DEFAULT_STEPS)
 
     assert {"ddim", "ddpm", "dpmpp"} <= set(SAMPLERS)
     for name, cls in SAMPLERS.items():

@@ -36,7 +36,7 @@ FORMATS = {
 
 def build_parser() -> argparse.ArgumentParser:
     from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
-    from motioncraft.diffusion.samplers import SAMPLERS
+    from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS, SAMPLERS
 
     p = CommandParser(
         prog=f"{PROG} generate",
@@ -74,12 +74,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seconds", type=float, default=None, help="motion length (default: the audio's, or 6 s for text)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=50, help="sampling steps (default 50)")
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=DEFAULT_STEPS,
+        help=f"sampling steps (default {DEFAULT_STEPS}; the authors used 50 DDIM steps)",
+    )
     p.add_argument(
         "--sampler",
-        default="ddim",
+        default=DEFAULT_SAMPLER,
         choices=list(SAMPLERS),
-        help="ddim (default), ddpm (ancestral) or dpmpp (DPM-Solver++ 2M: the same quality in fewer steps)",
+        help=f"dpmpp (DPM-Solver++ 2M: DDIM-50's quality in fewer steps), ddim or ddpm (ancestral); "
+        f"default {DEFAULT_SAMPLER}, chosen by measured quality (benchmarks/RESULTS.md)",
     )
     p.add_argument("--guidance", default=None, help="per-condition weights, e.g. text=2.5,speech=2")
     p.add_argument(

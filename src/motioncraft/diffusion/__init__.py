@@ -29,11 +29,13 @@ from motioncraft.diffusion.guidance import (
     nested_terms,
     tile_rows,
 )
-from motioncraft.diffusion.samplers import SAMPLERS, make_sampler
+from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS, SAMPLERS, make_sampler
 from motioncraft.diffusion.sampling import Denoiser, Inpaint, PinnedDenoiser, Progress, Sampler, make_generator
 from motioncraft.diffusion.schedule import GaussianDiffusion, space_timesteps, x0_loss
 
 __all__ = [
+    "DEFAULT_SAMPLER",
+    "DEFAULT_STEPS",
     "DEFAULT_GUIDANCE_FORM",
     "GUIDANCE_FORMS",
     "ClassifierFreeGuidance",

@@ -36,7 +36,7 @@ from motioncraft.diffusion.guidance import (
     guidance_terms,
     motioncraft_guidance_schedule,
 )
-from motioncraft.diffusion.samplers import make_sampler
+from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS, make_sampler
 from motioncraft.diffusion.sampling import Denoiser, PinnedDenoiser, Sampler
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.conditions import AudioInput, Condition, load_condition
@@ -152,8 +152,8 @@ class MotionCraft:
         seconds: float | None = None,
         at: Sequence[float] | None = None,
         seed: int = 0,
-        steps: int = 50,
-        sampler: str = "ddim",
+        steps: int = DEFAULT_STEPS,
+        sampler: str = DEFAULT_SAMPLER,
         guidance: Mapping[str, float] | float | None = None,
         guidance_form: str | None = None,
         scales: Mapping[str, float] | None = None,
@@ -173,6 +173,9 @@ class MotionCraft:
         model's ``T`` diffusion steps; a branch: its plugin's default). ``guidance_form`` combines several
         conditions ``"nested"`` (text, then text with each control: the default, :data:`DEFAULT_GUIDANCE_FORM`)
         or ``"independent"`` (each against the null). ``scales`` are the branches' residual scales (default 1).
+        ``sampler``/``steps`` default to :data:`~motioncraft.diffusion.samplers.DEFAULT_SAMPLER` and
+        :data:`~motioncraft.diffusion.samplers.DEFAULT_STEPS` (chosen by measured quality, benchmarks/RESULTS.md);
+        ``sampler="ddim", steps=50`` is the authors' setting.
         A timeline prompt that would get no frame (its start within half a frame of the next start or of
         the end) is a :class:`ConfigError`.
         ``precision="bf16"`` runs the denoiser under bfloat16 autocast (faster on GPUs and CPUs with bf16
@@ -214,8 +217,8 @@ class MotionCraft:
         *,
         seconds: float | Sequence[float] = DEFAULT_TEXT_SECONDS,
         seed: int = 0,
-        steps: int = 50,
-        sampler: str = "ddim",
+        steps: int = DEFAULT_STEPS,
+        sampler: str = DEFAULT_SAMPLER,
         guidance: Mapping[str, float] | float | None = None,
         guidance_form: str | None = None,
         window: int | None = None,
