@@ -84,8 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--sampler",
         default=DEFAULT_SAMPLER,
         choices=list(SAMPLERS),
-        help=f"dpmpp (DPM-Solver++ 2M: DDIM-50's quality in fewer steps), ddim or ddpm (ancestral); "
-        f"default {DEFAULT_SAMPLER}, chosen by measured quality (benchmarks/RESULTS.md)",
+        help=f"ddim, ddpm (ancestral) or dpmpp (DPM-Solver++ 2M: the same ODE in fewer steps); "
+        f"default {DEFAULT_SAMPLER}",
     )
     p.add_argument("--guidance", default=None, help="per-condition weights, e.g. text=2.5,speech=2")
     p.add_argument(

@@ -18,11 +18,11 @@ SAMPLERS: Mapping[str, Callable[..., Sampler]] = MappingProxyType(
     {"ddim": DDIMSampler, "ddpm": DDPMSampler, "dpmpp": DPMSolverSampler}
 )
 
-#: ``generate``'s defaults (Python and CLI), chosen by measured quality: the fewest steps whose R-Precision
-#: top-3 and FID on the synthetic benchmark lie within DDIM-50's interval (benchmarks/RESULTS.md, "Fewer
-#: sampling steps"); ``motioncraft eval`` keeps the paper's DDIM-50 protocol
-DEFAULT_SAMPLER = "dpmpp"
-DEFAULT_STEPS = 10
+#: ``generate``'s defaults (Python and CLI): the authors' DDIM-50. A shorter default must have R-Precision top-3
+#: and FID within DDIM-50's interval on the synthetic benchmark; none measured so far does (benchmarks/RESULTS.md,
+#: "Fewer sampling steps")
+DEFAULT_SAMPLER = "ddim"
+DEFAULT_STEPS = 50
 
 
 def make_sampler(name: str, diffusion: GaussianDiffusion, steps: int) -> Sampler:

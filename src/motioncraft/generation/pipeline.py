@@ -174,8 +174,8 @@ class MotionCraft:
         conditions ``"nested"`` (text, then text with each control: the default, :data:`DEFAULT_GUIDANCE_FORM`)
         or ``"independent"`` (each against the null). ``scales`` are the branches' residual scales (default 1).
         ``sampler``/``steps`` default to :data:`~motioncraft.diffusion.samplers.DEFAULT_SAMPLER` and
-        :data:`~motioncraft.diffusion.samplers.DEFAULT_STEPS` (chosen by measured quality, benchmarks/RESULTS.md);
-        ``sampler="ddim", steps=50`` is the authors' setting.
+        :data:`~motioncraft.diffusion.samplers.DEFAULT_STEPS` (the authors' DDIM-50); ``sampler="dpmpp"``
+        reaches the same ODE solution in fewer steps (benchmarks/RESULTS.md).
         A timeline prompt that would get no frame (its start within half a frame of the next start or of
         the end) is a :class:`ConfigError`.
         ``precision="bf16"`` runs the denoiser under bfloat16 autocast (faster on GPUs and CPUs with bf16
