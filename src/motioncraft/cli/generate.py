@@ -36,6 +36,7 @@ FORMATS = {
 
 def build_parser() -> argparse.ArgumentParser:
     from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
+    from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS, SAMPLERS
 
     p = CommandParser(
         prog=f"{PROG} generate",
@@ -73,8 +74,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seconds", type=float, default=None, help="motion length (default: the audio's, or 6 s for text)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=50, help="sampling steps (default 50)")
-    p.add_argument("--sampler", default="ddim", choices=["ddim", "ddpm"])
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=DEFAULT_STEPS,
+        help=f"sampling steps (default {DEFAULT_STEPS}; the authors used 50 DDIM steps)",
+    )
+    p.add_argument(
+        "--sampler",
+        default=DEFAULT_SAMPLER,
+        choices=list(SAMPLERS),
+        help=f"ddim, ddpm (ancestral) or dpmpp (DPM-Solver++ 2M: the same ODE in fewer steps); "
+        f"default {DEFAULT_SAMPLER}",
+    )
     p.add_argument("--guidance", default=None, help="per-condition weights, e.g. text=2.5,speech=2")
     p.add_argument(
         "--guidance-form",

@@ -28,7 +28,7 @@ from typing import Any, cast
 import torch
 from torch import Tensor
 
-from motioncraft.diffusion import ClassifierFreeGuidance, DDIMSampler, DDPMSampler, GaussianDiffusion
+from motioncraft.diffusion import ClassifierFreeGuidance, GaussianDiffusion
 from motioncraft.diffusion.guidance import (
     DEFAULT_GUIDANCE_FORM,
     GUIDANCE_FORMS,
@@ -36,7 +36,8 @@ from motioncraft.diffusion.guidance import (
     guidance_terms,
     motioncraft_guidance_schedule,
 )
-from motioncraft.diffusion.sampling import Denoiser, PinnedDenoiser
+from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS, make_sampler
+from motioncraft.diffusion.sampling import Denoiser, PinnedDenoiser, Sampler
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.conditions import AudioInput, Condition, load_condition
 from motioncraft.generation.constraints import (
@@ -159,8 +160,8 @@ class MotionCraft:
         seconds: float | None = None,
         at: Sequence[float] | None = None,
         seed: int = 0,
-        steps: int = 50,
-        sampler: str = "ddim",
+        steps: int = DEFAULT_STEPS,
+        sampler: str = DEFAULT_SAMPLER,
         guidance: Mapping[str, float] | float | None = None,
         guidance_form: str | None = None,
         scales: Mapping[str, float] | None = None,
@@ -182,6 +183,9 @@ class MotionCraft:
         model's ``T`` diffusion steps; a branch: its plugin's default). ``guidance_form`` combines several
         conditions ``"nested"`` (text, then text with each control: the default, :data:`DEFAULT_GUIDANCE_FORM`)
         or ``"independent"`` (each against the null). ``scales`` are the branches' residual scales (default 1).
+        ``sampler``/``steps`` default to :data:`~motioncraft.diffusion.samplers.DEFAULT_SAMPLER` and
+        :data:`~motioncraft.diffusion.samplers.DEFAULT_STEPS` (the authors' DDIM-50); ``sampler="dpmpp"``
+        reaches the same ODE solution in fewer steps (benchmarks/RESULTS.md).
         A timeline prompt that would get no frame (its start within half a frame of the next start or of
         the end) is a :class:`ConfigError`.
         ``precision="bf16"`` runs the denoiser under bfloat16 autocast (faster on GPUs and CPUs with bf16
@@ -239,8 +243,8 @@ class MotionCraft:
         *,
         seconds: float | Sequence[float] = DEFAULT_TEXT_SECONDS,
         seed: int = 0,
-        steps: int = 50,
-        sampler: str = "ddim",
+        steps: int = DEFAULT_STEPS,
+        sampler: str = DEFAULT_SAMPLER,
         guidance: Mapping[str, float] | float | None = None,
         guidance_form: str | None = None,
         window: int | None = None,
@@ -417,16 +421,8 @@ class MotionCraft:
             return contextlib.nullcontext
         return lambda: torch.autocast(self.device.type, dtype=dtype)
 
-    def _sampler(self, sampler: str, steps: int):
-        samplers = {
-            "ddim": lambda: DDIMSampler(self.diffusion, num_steps=steps),
-            "ddpm": lambda: DDPMSampler(self.diffusion, num_steps=steps),
-        }
-        if sampler not in samplers:
-            raise ConfigError(f"unknown sampler {sampler!r}; expected one of {', '.join(samplers)}")
-        if not 1 <= steps <= self.diffusion.num_steps:
-            raise ConfigError(f"steps must be between 1 and {self.diffusion.num_steps}, got {steps}")
-        return samplers[sampler]()
+    def _sampler(self, sampler: str, steps: int) -> Sampler:
+        return make_sampler(sampler, self.diffusion, steps)
 
     @torch.no_grad()
     def _sample_long(
