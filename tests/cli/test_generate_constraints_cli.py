@@ -90,7 +90,8 @@ def test_inbetween_and_a_timeline_file_carrying_constraints(tiny_model, clip, tm
         "constraints:\n  - {type: keyframes, motion: other.npz, frames: [50]}\n"
     )
     other = Motion.load(clip)
-    Motion(torch.cat([other.data, other.data]) + 0.1).save(tmp_path / "other.npz", "mc")  # relative to the timeline file
+    # saved next to the timeline file: its constraint names it relative to that file
+    Motion(torch.cat([other.data, other.data]) + 0.1).save(tmp_path / "other.npz", "mc")
     out = tmp_path / "out"
     argv = [
         "--model",
