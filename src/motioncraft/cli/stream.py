@@ -33,8 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Generate motion continuously from live audio: raw PCM on stdin or a file read in chunks. "
         "Each window adds --hop new frames once their audio is in; a smaller hop lowers the latency and "
         "needs more sampling per second of audio.",
-        epilog="example: arecord -f S16_LE -c 1 -r 16000 | motioncraft stream --model runs/t2m/model "
-        "--branch runs/s2g-synth/branch --input - --steps 10 --hop 30 --out outputs/live",
+        epilog="example (a microphone's 16 kHz PCM): arecord -f S16_LE -c 1 -r 16000 | motioncraft stream "
+        "--model runs/t2m/model --branch runs/BRANCH/branch --input - --steps 10 --hop 30 --out outputs/live",
     )
     p.add_argument("--model", required=True, help="model folder (…/model) or Hugging Face Hub id org/name[@revision]")
     p.add_argument("--branch", action="append", default=[], help="control-branch folder (…/branch); repeatable")
@@ -50,7 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help=f"stdin's sample rate (default {DEFAULT_PCM_RATE}); for a file it must match the file's",
     )
-    p.add_argument("--modality", default="speech", help="the streamed modality (default speech)")
+    p.add_argument(
+        "--modality", default=None, help="the streamed modality (default: the one --branch whose plugin can stream)"
+    )
     p.add_argument("--text", default=None, help="caption held for the whole stream")
     p.add_argument("--chunk-seconds", type=float, default=1.0, help="audio read per chunk (default 1.0)")
     p.add_argument("--realtime", action="store_true", help="pace a file's chunks in real time (as a microphone)")

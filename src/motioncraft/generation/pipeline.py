@@ -296,7 +296,7 @@ class MotionCraft:
         audio_chunks: Iterable[Any],
         *,
         sample_rate: int,
-        modality: str = "speech",
+        modality: str | None = None,
         text: str | None = None,
         seed: int = 0,
         steps: int = 50,
@@ -312,6 +312,9 @@ class MotionCraft:
         precision: str = "fp32",
     ) -> Iterator[Motion]:
         """Motion chunks that follow live audio: ``audio_chunks`` are mono sample arrays of any size.
+
+        ``modality`` is the loaded branch the audio drives (default: the one loaded branch whose plugin can
+        stream).
 
         Each window adds ``hop`` new frames (default ``window - window // 4``, as ``generate``; ``overlap`` may
         be given instead): a smaller hop gives lower latency and more windows to sample per second.

@@ -62,7 +62,7 @@ class MotionStream:
         pipeline: MotionCraft,
         *,
         sample_rate: int,
-        modality: str = "speech",
+        modality: str | None = None,
         text: str | None = None,
         seed: int = 0,
         steps: int = 50,
@@ -86,6 +86,9 @@ class MotionStream:
             raise ConfigError(f"unknown lookahead {lookahead!r}; expected one of {', '.join(LOOKAHEAD_MODES)}")
         if first not in FIRST_MODES:
             raise ConfigError(f"unknown first {first!r}; expected one of {', '.join(FIRST_MODES)}")
+        registry = pipeline.registry or _discover()
+        if modality is None:
+            modality = _streamable_branch(pipeline, registry)
         if modality not in pipeline.branches:
             have = ", ".join(pipeline.branches) or "none"
             raise ConfigError(f"no {modality} branch is loaded (loaded branches: {have}); pass it with --branch")
@@ -104,7 +107,7 @@ class MotionStream:
         self._autocast = pipeline._autocast(precision)
         self._drive = pipeline._sampler(sampler, self.steps)
         self._generator = torch.Generator(device=pipeline.device).manual_seed(self.seed)
-        spec = (pipeline.registry or _discover()).get(modality)
+        spec = registry.get(modality)
         self.feature_rate = float(spec.feature_rate)
         if extractor is None:
             cls = spec.load_streamer_class()
@@ -289,3 +292,16 @@ def _discover() -> Any:
     from motioncraft.plugins.registry import Registry
 
     return Registry.discover()
+
+
+def _streamable_branch(pipeline: MotionCraft, registry: Any) -> str:
+    """The one loaded branch whose plugin names a streamer (``modality=None``)."""
+    names = [name for name in pipeline.branches if registry.get(name).streamer_ref]
+    if len(names) == 1:
+        return names[0]
+    if not names:
+        have = ", ".join(pipeline.branches) or "none"
+        raise ConfigError(
+            f"no loaded branch can be streamed (loaded branches: {have}); pass one whose plugin has a streamer"
+        )
+    raise ConfigError(f"several loaded branches can be streamed ({', '.join(names)}); choose one with modality=")
