@@ -151,7 +151,7 @@ def _joint(spec: str) -> tuple[str, float, tuple[float, float, float]]:
         raise ConfigError(
             f"--joint must look like NAME@SECONDS=X,Y,Z (e.g. right_wrist@2.0=0.3,1.1,0.4), got {spec!r}"
         ) from None
-    return name.strip(), t, values  # type: ignore[return-value]
+    return name.strip(), t, values
 
 
 def read_path(path: str | Path) -> Any:

@@ -444,7 +444,7 @@ def compile_constraints(constraints: Sequence[Constraint], num_frames: int) -> C
                     and max(abs(a - b) for a, b in zip(p, pos, strict=True)) > _AGREE
                 ):
                     raise ConfigError(f"contradictory constraints on frame {f}: two targets for {c.joint}")
-            plan.joints.append((f, JOINT_INDEX[c.joint], pos))  # type: ignore[arg-type]
+            plan.joints.append((f, JOINT_INDEX[c.joint], pos))
         else:
             raise ConfigError(f"not a constraint: {c!r}")
         plan.described.append(c.describe())
