@@ -99,11 +99,14 @@ def test_audio_longer_than_the_servers_limit_is_refused(studio, long_wav):
 
 
 def test_installed_modalities_without_a_loaded_branch_are_named_on_the_page(studio):
-    # the shipped music plugin is installed, but only the speech branch is loaded: its input cannot work
-    assert studio.modalities == ["speech"] and studio.unloaded_modalities == ["music"]
+    # the shipped music plugin (and any other installed one) has no loaded branch: its input cannot work
+    installed = set(studio.pipeline.registry.specs())
+    assert studio.modalities == ["speech"] and "music" in installed
+    assert studio.unloaded_modalities == sorted(installed - {"speech"})
     pytest.importorskip("gradio")
     from motioncraft.app.page import build_page
 
     page = build_page(studio)
     texts = [str(c.get("props", {}).get("value", "")) for c in page.config["components"]]
-    assert any("Also installed: music" in t and "--branch" in t for t in texts), texts
+    also = "Also installed: " + ", ".join(studio.unloaded_modalities)
+    assert any(also in t and "--branch" in t for t in texts), texts

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from motioncraft.cli.plugins import main as plugins_main
+from motioncraft.plugins.registry import Registry
 
 GROUP = "motioncraft.modalities"
 SPEC_SOURCE = """
@@ -143,8 +144,10 @@ def test_doctor_checks_each_part(fake_site: Path, tmp_path: Path) -> None:
 def test_doctor_of_a_missing_modality_names_the_package(tmp_path: Path) -> None:
     done = run_cli("plugins", "doctor", "gaze", cwd=tmp_path)
     assert done.returncode == 2
+    installed = sorted(Registry.discover().specs())  # the shipped plugins, and whatever else is installed
+    assert {"music", "speech"} <= set(installed)
     assert done.stderr.strip() == (
-        "motioncraft: error: no installed plugin provides modality 'gaze' (installed modalities: music, speech)"
+        f"motioncraft: error: no installed plugin provides modality 'gaze' (installed modalities: {', '.join(installed)})"
     )
 
 
