@@ -24,11 +24,10 @@ import argparse
 import json
 import os
 import platform
-import shlex
-import subprocess
-import sys
 import time
 from pathlib import Path
+
+from stages import Stages
 
 #: the quick-start size for the ablation rows (their recipes are Tiny: ≈ 30 min per row on 2 cores)
 ABLATION_SIZE = [
@@ -57,24 +56,8 @@ def main() -> None:
 
     work = args.work.resolve()
     data = (args.data or work / "data" / "synth").resolve()
-    exe = [sys.executable, "-m", "motioncraft.cli.main"]
-    timings: list[tuple[str, float]] = []
-
-    def stage(name: str, output: Path, command: list[str]) -> None:
-        if output.exists():
-            print(f"[skip] {name}: {output} exists")
-            return
-        print(f"[run ] {name}: motioncraft {shlex.join(command)}", flush=True)
-        if args.dry_run:
-            return
-        start = time.perf_counter()
-        log = work / "logs" / f"{name}.log"
-        log.parent.mkdir(parents=True, exist_ok=True)
-        with log.open("w") as handle:
-            done = subprocess.run([*exe, *command], stdout=handle, stderr=subprocess.STDOUT)
-        if done.returncode:
-            sys.exit(f"{name} failed (exit {done.returncode}); see {log}")
-        timings.append((name, time.perf_counter() - start))
+    stage = Stages(work, dry_run=args.dry_run)
+    timings = stage.timings
 
     fit = ["fit", f"data.data_dir={data}"]
     stage("data", data, ["data", "build", "synth", "--out", str(data)])

@@ -141,6 +141,10 @@ def _bad(tmp_path: Path, clip: Path, case: str) -> tuple[list[str], type, str]:
         bad = tmp_path / "c.yaml"
         bad.write_text("just: a mapping\n")
         return ["--constraints", str(bad)], InputFileError, "not a constraint file"
+    if case == "keyframe remap half given":
+        return ["--keyframes", f"{clip}@0:10,5"], ConfigError, "give every frame as SRC:DST or none"
+    if case == "keyframe remapped beyond the end":
+        return ["--keyframes", f"{clip}@0:45", "--seconds", "1"], ConfigError, "beyond the end of the motion"
     if case == "contradictory":
         return ["--keyframes", f"{clip}@3", "--path", str(_path(csv))], ConfigError, "contradictory constraints"
     raise AssertionError(case)
@@ -159,6 +163,8 @@ CASES = [
     "path with NaN",
     "path with wrong columns",
     "not a constraint file",
+    "keyframe remap half given",
+    "keyframe remapped beyond the end",
     "contradictory",
 ]
 
@@ -196,3 +202,16 @@ def test_help_names_every_constraint_flag():
     text = build_parser().format_help()
     for flag in ("--keyframes", "--inbetween", "--edit", "--keep", "--path", "--joint", "--constraints"):
         assert flag in text
+
+
+def test_a_keyframe_can_be_placed_at_another_frame(tiny_model, clip, tmp_path):
+    out = tmp_path / "out"
+    main([*_base(tiny_model, out), "--keyframes", f"{clip}@0:20,5:29", "--seconds", "1", "--format", "npz"])
+    motion = Motion.load(next(out.glob("*.npz")))
+    source = Motion.load(clip)
+    from motioncraft.skeleton.fk import joint_positions
+
+    err = (joint_positions(motion.data[[20, 29]]) - joint_positions(source.data[[0, 5]])).norm(dim=-1)
+    assert float(err.max()) < 1e-3
+    record = json.loads((out / "motion.json").read_text())
+    assert record["constraints"][0]["frames"] == [20, 29]

@@ -221,3 +221,27 @@ def test_a_target_just_past_a_window_overlap_is_reached_without_a_jump(pipe):
     assert float((out.data[32, [TX, TZ]] - torch.tensor([3.0, 0.0])).norm()) < 1e-4
     steps = out.data[1:, [TX, TZ]] - out.data[:-1, [TX, TZ]]
     assert float(steps.norm(dim=-1).max()) < 0.5  # spread over the first window, not one 3 m jump
+
+
+def test_a_batch_gives_each_prompt_its_own_constraints(pipe):
+    source = source_motion(60, seed=4)
+    keyed = [0, 45]
+    outs = pipe.generate_batch(
+        ["a person walks", "a person waves", "a person jumps"],
+        seconds=[2.0, 1.5, 2.0],
+        steps=STEPS,
+        window=32,
+        overlap=8,
+        constraints=[[Keyframes.from_motion(source, keyed)], None, [KeepParts(source, ("lower_body",))]],
+    )
+    err = (joint_positions(outs[0].data[keyed]) - joint_positions(source.data[keyed])).norm(dim=-1)
+    assert float(err.max()) < 1e-4
+    assert "constraints" not in outs[1].meta and outs[1].num_frames == 45
+    kept = [d for d in parts_dims(["lower_body"]) if d in outs[2].present.nonzero()[:, 0].tolist()]
+    assert float((outs[2].data[:, kept] - source.data[:, kept]).abs().max()) <= 1e-5
+    assert json.loads(outs[0].meta["constraints"])[0]["frames"] == keyed
+
+
+def test_a_batch_with_the_wrong_number_of_constraint_lists_is_refused(pipe):
+    with pytest.raises(ConfigError, match="got 1 constraint lists for 2 prompts"):
+        pipe.generate_batch(["a", "b"], steps=STEPS, constraints=[None])

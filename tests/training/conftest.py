@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import lightning as L
 import numpy as np
 import pytest
 import torch
@@ -73,3 +74,21 @@ def write_dataset(out: Path, num: int = 12, seed: int = 0) -> Path:
 @pytest.fixture
 def tiny_dataset(tmp_path: Path) -> Path:
     return write_dataset(tmp_path / "tiny-dataset")
+
+
+def quick_trainer(root: Path, steps: int, callbacks: list[L.Callback]) -> L.Trainer:
+    """A CPU trainer for ``steps`` steps with ``callbacks`` and nothing else: no logger, checkpoints, progress
+    bar, model summary or validation."""
+    return L.Trainer(
+        max_steps=steps,
+        accelerator="cpu",
+        devices=1,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        limit_val_batches=0,
+        num_sanity_val_steps=0,
+        callbacks=callbacks,
+        default_root_dir=str(root),
+    )

@@ -21,6 +21,8 @@ from motioncraft.plugins.registry import Registry
 from motioncraft.testing.models import TINY_BACKBONE, TINY_ENCODER, TINY_TEXT, randomize
 from motioncraft.training import ControlTraining, ExportBranch, feature_statistics
 
+from .conftest import quick_trainer
+
 BACKBONE, TEXT, ENCODER = dict(TINY_BACKBONE), dict(TINY_TEXT), dict(TINY_ENCODER)
 SPECS = Registry.discover().specs()
 
@@ -67,19 +69,7 @@ def module(bundle, **kwargs) -> ControlTraining:
 
 
 def fit(mod: ControlTraining, dataset: Path, root: Path, steps: int = 3) -> L.Trainer:
-    trainer = L.Trainer(
-        max_steps=steps,
-        accelerator="cpu",
-        devices=1,
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        limit_val_batches=0,
-        num_sanity_val_steps=0,
-        callbacks=[ExportBranch()],
-        default_root_dir=str(root),
-    )
+    trainer = quick_trainer(root, steps, [ExportBranch()])
     data = MotionDataModule(str(dataset), task="s2g", window=32, stride=32, batch_size=4)
     trainer.fit(mod, datamodule=data)
     return trainer
@@ -283,19 +273,7 @@ def test_local_parts_unfreeze_trains_only_the_parts_the_control_drives(bundle, d
         for k, v in getattr(backbone, layer).part_masks(parts).items()
     }
     task = "s2g" if modality == "speech" else "m2d"
-    trainer = L.Trainer(
-        max_steps=3,
-        accelerator="cpu",
-        devices=1,
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        limit_val_batches=0,
-        num_sanity_val_steps=0,
-        callbacks=[ExportBranch()],
-        default_root_dir=str(tmp_path),
-    )
+    trainer = quick_trainer(tmp_path, 3, [ExportBranch()])
     trainer.fit(mod, datamodule=MotionDataModule(str(dataset), task=task, window=32, stride=32, batch_size=4))
     original = load_model(bundle).state_dict()
     after = mod.model.base.state_dict()

@@ -119,6 +119,7 @@ def load_branch(
     registry: Any = None,
     device: str | torch.device | None = None,
     check_backbone: bool = True,
+    compatible_backbone_ids: tuple[str, ...] = (),
 ) -> Any:
     """Rebuild the branch saved in ``path`` for ``base`` (a :class:`TextToMotionModel`).
 
@@ -126,6 +127,8 @@ def load_branch(
     Raises :class:`PluginError` when the modality's plugin is missing or of another plugin API version,
     :class:`ConfigError` when the branch was trained on another backbone or on features of another
     dimension/rate than the installed plugin produces, :class:`InputFileError` for unreadable files.
+    ``compatible_backbone_ids`` are further backbones the branch may have been trained on: a distilled model's
+    teachers (its bundle's ``distilled.compatible_backbone_ids``), whose branches re-attach to it unchanged.
     The branch is returned in eval mode on ``device`` (default: the base model's).
     """
     from motioncraft.models.control_branch import ControlBranch
@@ -152,7 +155,7 @@ def load_branch(
             path=config_path,
         )
     actual = state_fingerprint(base.backbone)
-    if check_backbone and actual != config["backbone_id"]:
+    if check_backbone and config["backbone_id"] not in (actual, *compatible_backbone_ids):
         raise ConfigError(
             f"branch was trained on backbone {config['backbone_id']}, but this model's backbone is {actual}; "
             "load the stage-1 model the branch was trained with",

@@ -8,16 +8,16 @@ constrain"); a YAML/JSON timeline file may carry a ``constraints:`` list too.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 from motioncraft.errors import ConfigError, InputFileError
+from motioncraft.io.text import parse_json_or_yaml, read_text_file
 
 #: ``--constraints`` entry types and the keys each takes
 ENTRY_KEYS = {
-    "keyframes": {"motion", "frames", "parts"},
+    "keyframes": {"motion", "frames", "at", "parts"},
     "inbetween": {"start", "end"},
     "edit": {"motion", "keep"},
     "path": {"file", "points"},
@@ -34,7 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=[],
         metavar="FILE[@FRAMES]",
         help="keyframes from a motion file: its frames FRAMES (comma-separated, default all) at the same frames "
-        "of the output; repeatable",
+        "of the output, or SRC:DST pairs to place them elsewhere (pose.npz@0:90 puts its frame 0 at frame 90); "
+        "repeatable",
     )
     g.add_argument(
         "--inbetween",
@@ -82,7 +83,8 @@ def from_args(
     out: list[Any] = []
     for spec in args.keyframes:
         file, _, frames = spec.partition("@")
-        out.append(_keyframes(file, _frames(frames, spec) if frames else None, (), spec))
+        source, target = _frames(frames, spec) if frames else (None, None)
+        out.append(_keyframes(file, source, (), spec, target))
     if args.inbetween:
         start, end = args.inbetween
         out.append(Inbetween(_motion(start), _motion(end), (start, end)))
@@ -114,7 +116,9 @@ def _motion(path: str) -> Any:
     return Motion.load(path)
 
 
-def _keyframes(file: str, frames: list[int] | None, parts: tuple[str, ...], spec: str) -> Any:
+def _keyframes(
+    file: str, frames: list[int] | None, parts: tuple[str, ...], spec: str, at: list[int] | None = None
+) -> Any:
     from motioncraft.generation.constraints import Keyframes
 
     motion = _motion(file)
@@ -124,17 +128,25 @@ def _keyframes(file: str, frames: list[int] | None, parts: tuple[str, ...], spec
             raise ConfigError(
                 f"--keyframes {spec}: frame {beyond[0]} is beyond the end of {file} ({motion.num_frames} frames)"
             )
-    return Keyframes.from_motion(motion, frames, parts=parts, source=spec)
+    return Keyframes.from_motion(motion, frames, at=at, parts=parts, source=spec)
 
 
-def _frames(text: str, spec: str) -> list[int]:
+def _frames(text: str, spec: str) -> tuple[list[int], list[int] | None]:
+    """``(source frames, target frames or None)`` of ``0,45,90`` or ``0:30,10:60`` (all pairs or none)."""
+    items = [v.strip() for v in text.split(",") if v.strip()]
+    pairs = [item.partition(":") for item in items]
+    remapped = [bool(sep) for _, sep, _ in pairs]
+    example = "e.g. FILE@0,45,90 or FILE@0:30,10:60"
+    if any(remapped) and not all(remapped):
+        raise ConfigError(f"--keyframes {spec!r}: give every frame as SRC:DST or none, {example}")
     try:
-        frames = [int(v) for v in text.split(",") if v.strip()]
+        source = [int(a) for a, _, _ in pairs]
+        target = [int(b) for _, _, b in pairs] if all(remapped) else None
     except ValueError:
-        raise ConfigError(f"--keyframes {spec!r}: frames must be comma-separated integers, e.g. FILE@0,45,90") from None
-    if not frames or any(f < 0 for f in frames):
-        raise ConfigError(f"--keyframes {spec!r}: frames must be non-negative integers, e.g. FILE@0,45,90")
-    return frames
+        raise ConfigError(f"--keyframes {spec!r}: frames must be comma-separated integers, {example}") from None
+    if not source or any(f < 0 for f in [*source, *(target or [])]):
+        raise ConfigError(f"--keyframes {spec!r}: frames must be non-negative integers, {example}")
+    return source, target
 
 
 def _joint(spec: str) -> tuple[str, float, tuple[float, float, float]]:
@@ -162,12 +174,7 @@ def read_path(path: str | Path) -> Any:
     from motioncraft.motion.layout import FPS
 
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except FileNotFoundError:
-        raise InputFileError("path file not found", path=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"cannot read path file ({exc})", path=path) from None
+    lines = read_text_file(path, "path file").splitlines()
     rows: list[list[float]] = []
     width = None
     for number, line in enumerate(lines, start=1):
@@ -209,19 +216,8 @@ def read_path(path: str | Path) -> Any:
 
 def read_constraint_file(path: str | Path) -> list[dict[str, Any]]:
     """The entries of a YAML/JSON constraint file (a list of ``{type: ..., ...}`` mappings)."""
-    import yaml
-
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputFileError("constraint file not found", path=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"cannot read constraint file ({exc})", path=path) from None
-    try:
-        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as exc:
-        raise InputFileError(f"not a constraint file ({str(exc).splitlines()[0]})", path=path) from None
+    data = parse_json_or_yaml(read_text_file(path, "constraint file"), path, "not a constraint file")
     if isinstance(data, dict) and "constraints" in data:
         data = data["constraints"]
     return check_entries(data, path)
@@ -263,9 +259,10 @@ def _entry(entry: dict[str, Any], base: Path | None) -> Any:
     kind = entry["type"]
     try:
         if kind == "keyframes":
-            frames = entry.get("frames")
+            frames, at = entry.get("frames"), entry.get("at")
             chosen = None if frames is None else [int(f) for f in frames]
-            return _keyframes(file("motion"), chosen, names("parts"), entry["motion"])
+            targets = None if at is None else [int(f) for f in at]
+            return _keyframes(file("motion"), chosen, names("parts"), entry["motion"], targets)
         if kind == "inbetween":
             return Inbetween(_motion(file("start")), _motion(file("end")), (entry["start"], entry["end"]))
         if kind == "edit":

@@ -39,8 +39,15 @@ def add_protocol_arguments(
     group.add_argument(
         "--repeats", type=int, default=20, help="generation runs, each with its own seed (default 20, as the paper)"
     )
-    group.add_argument("--steps", type=int, default=50, help="sampler steps (default 50)")
-    group.add_argument("--sampler", default="ddim", help="ddim (default), ddpm or dpmpp (DPM-Solver++ 2M)")
+    group.add_argument(
+        "--steps", type=int, default=None, help="sampler steps (default: the model's: 50, or a distilled model's own)"
+    )
+    group.add_argument(
+        "--sampler",
+        default=None,
+        help="ddim, ddpm, dpmpp (DPM-Solver++ 2M) or consistency (a distilled model); default: the model's "
+        "(ddim, or what a distilled model records)",
+    )
     group.add_argument("--seed", type=int, default=0, help="seed of the first repeat; repeat r uses seed + r")
     group.add_argument("--batch-size", type=int, default=32, help="prompts per sampler call (default 32)")
     group.add_argument("--max-samples", type=int, default=None, help="score only the first N items of the split")

@@ -77,15 +77,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--steps",
         type=int,
-        default=DEFAULT_STEPS,
-        help=f"sampling steps (default {DEFAULT_STEPS}; the authors used 50 DDIM steps)",
+        default=None,
+        help=f"sampling steps (default: the model's: {DEFAULT_STEPS}, as the authors' DDIM, or what a distilled "
+        "model records)",
     )
     p.add_argument(
         "--sampler",
-        default=DEFAULT_SAMPLER,
+        default=None,
         choices=list(SAMPLERS),
-        help=f"ddim, ddpm (ancestral) or dpmpp (DPM-Solver++ 2M: the same ODE in fewer steps); "
-        f"default {DEFAULT_SAMPLER}",
+        help=f"ddim, ddpm (ancestral), dpmpp (DPM-Solver++ 2M: the same ODE in fewer steps) or consistency (a "
+        f"distilled model's few-step sampler); default: the model's ({DEFAULT_SAMPLER}, or a distilled model's)",
     )
     p.add_argument("--guidance", default=None, help="per-condition weights, e.g. text=2.5,speech=2")
     p.add_argument(
@@ -274,13 +275,9 @@ def _constraints(args: argparse.Namespace) -> list[Any]:
 
 def _read_prompts(path: str) -> list[str]:
     from motioncraft.errors import InputFileError
+    from motioncraft.io.text import read_text_file
 
-    try:
-        lines = Path(path).read_text(encoding="utf-8").splitlines()
-    except FileNotFoundError:
-        raise InputFileError("prompts file not found", path=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"cannot read prompts file ({exc})", path=path) from None
+    lines = read_text_file(path, "prompts file").splitlines()
     prompts = [line.strip() for line in lines if line.strip() and not line.lstrip().startswith("#")]
     if not prompts:
         raise InputFileError("prompts file has no prompts", path=path)
@@ -324,8 +321,8 @@ def _sidecar(
         "fps": motion.fps,
         "seconds": motion.seconds,
         "seed": args.seed,
-        "steps": args.steps,
-        "sampler": args.sampler,
+        "steps": int(motion.meta.get("steps", 0)),  # what ran: the model's default when --steps was not given
+        "sampler": str(motion.meta.get("sampler", "")),
         "precision": args.precision,
         "guidance": parse_pairs(args.guidance, "--guidance"),
         "guidance_form": args.guidance_form,

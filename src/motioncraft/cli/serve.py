@@ -63,7 +63,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--max-steps", type=int, default=200, help="most sampling steps a request may ask for (default 200)"
     )
-    parser.add_argument("--steps", type=int, default=50, help="the page's default sampling steps (default 50)")
+    parser.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="the page's default sampling steps (default: the model's: 50, or a distilled model's own)",
+    )
     parser.add_argument(
         "--video-size", type=_size, default=(640, 360), metavar="WxH", help="MP4 size (default 640x360)"
     )
@@ -79,7 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str], *, registry: Registry | None = None) -> int:
     """Run ``motioncraft serve`` with ``argv``; ``registry``: the command's plugin registry (default: discovered once)."""
     args = build_parser().parse_args(argv)
-    if args.max_queue < 1 or args.max_seconds <= 0 or args.max_steps < 1 or not 1 <= args.steps <= args.max_steps:
+    steps_ok = args.steps is None or 1 <= args.steps <= args.max_steps
+    if args.max_queue < 1 or args.max_seconds <= 0 or args.max_steps < 1 or not steps_ok:
         raise ConfigError("--max-queue, --max-seconds and --max-steps must be positive and --steps <= --max-steps")
     workdir = args.workdir if args.workdir is not None else Path(tempfile.mkdtemp(prefix="motioncraft-serve-"))
     workdir.mkdir(parents=True, exist_ok=True)
@@ -98,7 +104,8 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
         pipeline, root=workdir, max_seconds=args.max_seconds, video_size=args.video_size, max_steps=args.max_steps
     )
     try:
-        page = build_page(studio, max_queue=args.max_queue, default_steps=args.steps)
+        default_steps = args.steps if args.steps is not None else pipeline.sampling[1]
+        page = build_page(studio, max_queue=args.max_queue, default_steps=default_steps)
         print(f"serving {args.model} on http://{args.host}:{args.port} (Ctrl-C to stop)", flush=True)
         launch(page, studio, host=args.host, port=args.port, block=True)
     finally:

@@ -25,6 +25,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: sample rate of raw PCM on stdin when --sample-rate is not given
 DEFAULT_PCM_RATE = 16000
+#: sampling steps per window when neither --steps nor a distilled model's own count applies
+STREAM_STEPS = 10
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -74,8 +76,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="first window: hop frames (motion after one hop of audio; default) or a full window (as generate)",
     )
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=10, help="sampling steps per window (default 10)")
-    p.add_argument("--sampler", default="ddim", choices=["ddim", "ddpm"])
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="sampling steps per window (default 10 DDIM steps; a distilled model: its own sampler and steps)",
+    )
+    p.add_argument("--sampler", default=None, choices=["ddim", "ddpm", "dpmpp", "consistency"])
     p.add_argument(
         "--npz-convention",
         default="amass",
@@ -104,11 +111,14 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
     chunks, sample_rate = _chunks(args)
 
     import motioncraft
+    from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS
     from motioncraft.generation.streaming import MotionStream
     from motioncraft.plugins.registry import Registry
 
     registry = Registry.discover() if registry is None else registry
     pipe = motioncraft.load(args.model, branches=args.branch, device=args.device, registry=registry)
+    if args.steps is None and (args.sampler is not None or pipe.sampling == (DEFAULT_SAMPLER, DEFAULT_STEPS)):
+        args.steps = STREAM_STEPS  # live audio: fewer steps than generate's 50 (a distilled model keeps its own)
     stream = MotionStream(
         pipe,
         sample_rate=sample_rate,

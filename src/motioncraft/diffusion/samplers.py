@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
 
+from motioncraft.diffusion.consistency import ConsistencySampler
 from motioncraft.diffusion.ddim import DDIMSampler
 from motioncraft.diffusion.ddpm import DDPMSampler
 from motioncraft.diffusion.dpm_solver import DPMSolverSampler
@@ -13,14 +14,16 @@ from motioncraft.diffusion.schedule import GaussianDiffusion
 from motioncraft.errors import ConfigError
 
 #: name → sampler class, each built as ``cls(diffusion, num_steps=steps)`` with its own defaults
-#: (DDIM: η = 0, leading spacing; DDPM: small variance; DPM-Solver++: 2M, uniform-λ spacing)
+#: (DDIM: η = 0, leading spacing; DDPM: small variance; DPM-Solver++: 2M, uniform-λ spacing; consistency: multistep
+#: consistency sampling on the distillation grid, for a distilled backbone)
 SAMPLERS: Mapping[str, Callable[..., Sampler]] = MappingProxyType(
-    {"ddim": DDIMSampler, "ddpm": DDPMSampler, "dpmpp": DPMSolverSampler}
+    {"ddim": DDIMSampler, "ddpm": DDPMSampler, "dpmpp": DPMSolverSampler, "consistency": ConsistencySampler}
 )
 
 #: ``generate``'s defaults (Python and CLI): the authors' DDIM-50. A shorter default must have R-Precision top-3
 #: and FID within DDIM-50's interval on the synthetic benchmark; none measured so far does (benchmarks/RESULTS.md,
-#: "Fewer sampling steps")
+#: "Fewer sampling steps"). A distilled backbone records its own (``config.json``'s ``distilled``), which
+#: :func:`sampling_defaults` returns instead
 DEFAULT_SAMPLER = "ddim"
 DEFAULT_STEPS = 50
 
@@ -32,3 +35,13 @@ def make_sampler(name: str, diffusion: GaussianDiffusion, steps: int) -> Sampler
     if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= diffusion.num_steps:
         raise ConfigError(f"steps must be between 1 and {diffusion.num_steps}, got {steps!r}")
     return SAMPLERS[name](diffusion, num_steps=steps)
+
+
+def sampling_defaults(bundle_config: Mapping[str, object] | None) -> tuple[str, int]:
+    """``(sampler, steps)`` a model generates with by default: what a distilled bundle records, else DDIM-50."""
+    distilled = (bundle_config or {}).get("distilled")
+    if isinstance(distilled, Mapping):
+        sampler, steps = distilled.get("sampler"), distilled.get("steps")
+        if isinstance(sampler, str) and sampler in SAMPLERS and isinstance(steps, int) and steps >= 1:
+            return sampler, steps
+    return DEFAULT_SAMPLER, DEFAULT_STEPS

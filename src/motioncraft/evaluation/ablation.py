@@ -279,7 +279,8 @@ def run_ablation(
         )
         pipeline = MotionCraft.load(model_dir, device=device, registry=registry)
         results_path = run_dir / "eval" / RESULTS_JSON
-        row_settings = replace(settings, label=row.name)
+        sampler, steps = pipeline.resolve_sampling(settings.sampler, settings.steps)
+        row_settings = replace(settings, label=row.name, sampler=sampler, steps=steps)  # as results record them
         results = None if trained or overwrite else _reusable(results_path, row_settings, data, evaluator)
         if results is not None:
             log(f"{row.name}: reusing {results_path}")

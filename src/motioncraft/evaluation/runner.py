@@ -111,8 +111,9 @@ class EvalSettings:
     modality: str | None = None
     split: str = "test"
     repeats: int = 20
-    steps: int = 50
-    sampler: str = "ddim"
+    #: sampler and steps; None: the model's (DDIM-50, or what a distilled model records)
+    steps: int | None = None
+    sampler: str | None = None
     #: generation precision: "fp32" or "bf16" (bfloat16 autocast)
     precision: str = "fp32"
     #: how text and a control signal are guided together: "nested" or "independent" (modality tasks)
@@ -141,11 +142,11 @@ class EvalSettings:
             value = getattr(self, name)
             if (value is not None or name == "task") and (not isinstance(value, str) or not value.strip()):
                 raise ConfigError(f"{name} must be a name, got {value!r}")
-        for name in ("repeats", "steps", "batch_size", "min_frames", "max_frames", "diversity_pairs"):
+        for name in ("repeats", "batch_size", "min_frames", "max_frames", "diversity_pairs"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{name} must be a positive integer, got {value!r}")
-        for name in ("max_samples", "window", "stride"):
+        for name in ("steps", "max_samples", "window", "stride"):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
                 raise ConfigError(f"{name} must be a positive integer or None, got {value!r}")
@@ -194,14 +195,15 @@ class PipelineGenerator:
         self,
         pipeline: MotionCraft,
         *,
-        steps: int = 50,
-        sampler: str = "ddim",
+        steps: int | None = None,
+        sampler: str | None = None,
         guidance: Any = None,
         precision: str = "fp32",
         text_only: bool = False,
         guidance_form: str | None = None,
     ) -> None:
         self.pipeline = pipeline
+        sampler, steps = pipeline.resolve_sampling(sampler, steps)
         self.steps, self.sampler, self.guidance, self.precision = int(steps), sampler, guidance, precision
         self.text_only = bool(text_only)
         self.guidance_form = guidance_form
@@ -354,6 +356,8 @@ def evaluate(
     spec = settings.resolve(registry)
     store = data if isinstance(data, MotionStore) else MotionStore.open(data)
     generator, info = _as_generator(generator, settings, model_info)
+    if isinstance(generator, PipelineGenerator):  # record what ran, not "the model's default"
+        settings = replace(settings, steps=generator.steps, sampler=generator.sampler)
     if settings.text_only and spec.modality is None:
         raise ConfigError(f"text_only is for the tasks of a control modality (--modality NAME), not {spec.name}")
     if settings.text_only and spec.modality in getattr(generator, "modalities", ()):

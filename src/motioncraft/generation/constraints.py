@@ -106,10 +106,12 @@ class Keyframes:
         motion: Motion,
         frames: Sequence[int] | None = None,
         *,
+        at: Sequence[int] | None = None,
         parts: Sequence[str] = (),
         source: str | None = None,
     ) -> Keyframes:
-        """Frames ``frames`` of ``motion`` (default: all), each at the same frame of the output."""
+        """Frames ``frames`` of ``motion`` (default: all), each at the same frame of the output, or at the output
+        frames ``at`` (one per chosen frame: a single pose file's frame 0 at frame 90 is ``[0], at=[90]``)."""
         data, _ = _motion_tensor(motion, "keyframe motion")
         chosen = list(range(data.shape[0])) if frames is None else [int(f) for f in frames]
         bad = [f for f in chosen if not 0 <= f < data.shape[0]]
@@ -117,7 +119,12 @@ class Keyframes:
             raise ConfigError(
                 f"keyframe {bad[0]} is beyond the end of the keyframe motion ({data.shape[0]} frames)",
             )
-        return cls(Motion(data[chosen].contiguous()), tuple(chosen), tuple(parts), source)
+        targets = chosen if at is None else [int(f) for f in at]
+        if len(targets) != len(chosen):
+            raise ConfigError(f"keyframes: {len(chosen)} source frames but {len(targets)} target frames ('at')")
+        if any(f < 0 for f in targets):
+            raise ConfigError(f"keyframes: target frames must be non-negative, got {targets}")
+        return cls(Motion(data[chosen].contiguous()), tuple(targets), tuple(parts), source)
 
     def describe(self) -> dict[str, Any]:
         return {

@@ -36,7 +36,7 @@ from motioncraft.diffusion.guidance import (
     guidance_terms,
     motioncraft_guidance_schedule,
 )
-from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS, make_sampler
+from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS, make_sampler, sampling_defaults
 from motioncraft.diffusion.sampling import Denoiser, PinnedDenoiser, Sampler
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.conditions import AudioInput, Condition, load_condition
@@ -74,6 +74,8 @@ class MotionCraft:
         windows: Mapping[str, int] | None = None,
         guidance: Mapping[str, float] | None = None,
         registry: Any = None,
+        sampling: tuple[str, int] | None = None,
+        text_guidance_baked: bool = False,
     ):
         from motioncraft.models.controlled import ControlledModel
 
@@ -87,6 +89,11 @@ class MotionCraft:
         self.branch_guidance = dict(guidance or {})
         #: the plugin registry conditions are extracted with (None: the installed plugins, discovered when needed)
         self.registry = registry
+        #: ``(sampler, steps)`` when a call names neither: DDIM-50, or what a distilled model records
+        self.sampling = sampling or (DEFAULT_SAMPLER, DEFAULT_STEPS)
+        #: a distilled backbone learnt the teacher's guided text prediction: its text weight defaults to 1 (no null
+        #: pass) instead of the ``1 + 6.5·t/T`` schedule
+        self.text_guidance_baked = bool(text_guidance_baked)
 
     # -- construction ------------------------------------------------------------------
     @classmethod
@@ -118,8 +125,11 @@ class MotionCraft:
         registry = Registry.discover() if registry is None else registry
         loaded: dict[str, Any] = {}
         branch_sources, windows, guidance = {}, {}, {}
+        record = config.get("distilled")
+        distilled: dict[str, Any] = record if isinstance(record, dict) else {}
+        compatible = tuple(str(i) for i in distilled.get("compatible_backbone_ids", ()))
         for path in branches:
-            branch = load_branch(path, base, registry=registry)
+            branch = load_branch(path, base, registry=registry, compatible_backbone_ids=compatible)
             name = branch.modality
             if name in loaded:
                 raise ConfigError(f"two branches for modality {name!r} were given", path=path)
@@ -133,7 +143,15 @@ class MotionCraft:
         diffusion = GaussianDiffusion(**config.get("diffusion", {}))
         sources = {"model": str(folder), "backbone_id": config.get("backbone_id"), "branches": branch_sources}
         pipeline = cls(
-            base, loaded, diffusion=diffusion, sources=sources, windows=windows, guidance=guidance, registry=registry
+            base,
+            loaded,
+            diffusion=diffusion,
+            sources=sources,
+            windows=windows,
+            guidance=guidance,
+            registry=registry,
+            sampling=sampling_defaults(config),
+            text_guidance_baked=bool(distilled),
         )
         return pipeline.to(device)
 
@@ -160,8 +178,8 @@ class MotionCraft:
         seconds: float | None = None,
         at: Sequence[float] | None = None,
         seed: int = 0,
-        steps: int = DEFAULT_STEPS,
-        sampler: str = DEFAULT_SAMPLER,
+        steps: int | None = None,
+        sampler: str | None = None,
         guidance: Mapping[str, float] | float | None = None,
         guidance_form: str | None = None,
         scales: Mapping[str, float] | None = None,
@@ -183,9 +201,11 @@ class MotionCraft:
         model's ``T`` diffusion steps; a branch: its plugin's default). ``guidance_form`` combines several
         conditions ``"nested"`` (text, then text with each control: the default, :data:`DEFAULT_GUIDANCE_FORM`)
         or ``"independent"`` (each against the null). ``scales`` are the branches' residual scales (default 1).
-        ``sampler``/``steps`` default to :data:`~motioncraft.diffusion.samplers.DEFAULT_SAMPLER` and
-        :data:`~motioncraft.diffusion.samplers.DEFAULT_STEPS` (the authors' DDIM-50); ``sampler="dpmpp"``
-        reaches the same ODE solution in fewer steps (benchmarks/RESULTS.md).
+        ``sampler``/``steps`` default to the model's: the authors' DDIM-50
+        (:data:`~motioncraft.diffusion.samplers.DEFAULT_SAMPLER`, ``DEFAULT_STEPS``), or for a distilled backbone the
+        consistency sampler and step count its bundle records; ``steps`` alone keeps the default sampler, a sampler
+        alone gets its own default steps. ``sampler="dpmpp"`` reaches the same ODE solution in fewer steps
+        (benchmarks/RESULTS.md).
         A timeline prompt that would get no frame (its start within half a frame of the next start or of
         the end) is a :class:`ConfigError`.
         ``precision="bf16"`` runs the denoiser under bfloat16 autocast (faster on GPUs and CPUs with bf16
@@ -198,6 +218,7 @@ class MotionCraft:
         audio, the motion is as long as the source. The output's ``meta["constraints"]`` records them.
         """
         _check_cleanup(cleanup)
+        sampler, steps = self.resolve_sampling(sampler, steps)
         texts: list[str | None] = [text] if isinstance(text, str) or text is None else list(text)
         given: dict[str, AudioInput | Condition | None] = {"speech": speech, "music": music}
         for name, value in (conditions or {}).items():
@@ -233,8 +254,7 @@ class MotionCraft:
             x, segments, conditions, seed=seed, steps=steps, sampler=sampler, precision=precision, guidance_form=form
         )
         if plan is not None:
-            motion.meta["constraints"] = json.dumps(plan.described, sort_keys=True)
-            motion.meta["constraints_written_back"] = plan.written_back
+            _record_constraints(motion, plan)
         return _cleaned(motion, cleanup)
 
     def generate_batch(
@@ -243,8 +263,8 @@ class MotionCraft:
         *,
         seconds: float | Sequence[float] = DEFAULT_TEXT_SECONDS,
         seed: int = 0,
-        steps: int = DEFAULT_STEPS,
-        sampler: str = DEFAULT_SAMPLER,
+        steps: int | None = None,
+        sampler: str | None = None,
         guidance: Mapping[str, float] | float | None = None,
         guidance_form: str | None = None,
         window: int | None = None,
@@ -252,12 +272,16 @@ class MotionCraft:
         precision: str = "fp32",
         progress: Progress | None = None,
         cleanup: str | None = None,
+        constraints: Sequence[Sequence[Constraint] | None] | None = None,
     ) -> list[Motion]:
         """Many text prompts in one batched run (padded to the longest; each keeps its own length).
 
-        ``cleanup`` as in :meth:`generate`, applied to each motion.
+        ``cleanup`` as in :meth:`generate`, applied to each motion. ``constraints`` gives each prompt its own
+        list of constraints (or ``None``), as :meth:`generate`'s ``constraints``; each motion's
+        ``meta["constraints"]`` records its own.
         """
         _check_cleanup(cleanup)
+        sampler, steps = self.resolve_sampling(sampler, steps)
         if not prompts:
             raise ConfigError("no prompts to generate")
         lengths = [float(seconds)] * len(prompts) if isinstance(seconds, int | float) else [float(s) for s in seconds]
@@ -265,6 +289,10 @@ class MotionCraft:
             raise ConfigError(f"got {len(lengths)} durations for {len(prompts)} prompts")
         timelines = [build_timeline([p], None, s) for p, s in zip(prompts, lengths, strict=True)]
         frames = [max(1, round(s * FPS)) for s in lengths]
+        given = [None] * len(prompts) if constraints is None else list(constraints)
+        if len(given) != len(prompts):
+            raise ConfigError(f"got {len(given)} constraint lists for {len(prompts)} prompts")
+        plans = [compile_constraints(c, n) if c else None for c, n in zip(given, frames, strict=True)]
         form = self._guidance_form(guidance_form)
         xs = self._sample_long(
             timelines,
@@ -280,16 +308,17 @@ class MotionCraft:
             overlap=overlap,
             precision=precision,
             progress=progress,
+            constraint_plans=plans,
         )
-        return [
-            _cleaned(
-                self._to_motion(
-                    x, tl, {}, seed=seed, steps=steps, sampler=sampler, precision=precision, index=i, guidance_form=form
-                ),
-                cleanup,
+        motions = []
+        for i, (x, tl, plan) in enumerate(zip(xs, timelines, plans, strict=True)):
+            motion = self._to_motion(
+                x, tl, {}, seed=seed, steps=steps, sampler=sampler, precision=precision, index=i, guidance_form=form
             )
-            for i, (x, tl) in enumerate(zip(xs, timelines, strict=True))
-        ]
+            if plan is not None:
+                _record_constraints(motion, plan)
+            motions.append(_cleaned(motion, cleanup))
+        return motions
 
     def stream(
         self,
@@ -299,8 +328,8 @@ class MotionCraft:
         modality: str | None = None,
         text: str | None = None,
         seed: int = 0,
-        steps: int = 50,
-        sampler: str = "ddim",
+        steps: int | None = None,
+        sampler: str | None = None,
         guidance: Mapping[str, float] | float | None = None,
         guidance_form: str | None = None,
         scales: Mapping[str, float] | None = None,
@@ -404,7 +433,9 @@ class MotionCraft:
             if name in given:
                 weights[name] = float(given[name])
             elif name == "text":
-                weights[name] = motioncraft_guidance_schedule(self.diffusion.num_steps)
+                weights[name] = (
+                    1.0 if self.text_guidance_baked else motioncraft_guidance_schedule(self.diffusion.num_steps)
+                )
             else:
                 weights[name] = float(self.branch_guidance.get(name, 2.5))
         return weights
@@ -423,6 +454,15 @@ class MotionCraft:
         if dtype is None:
             return contextlib.nullcontext
         return lambda: torch.autocast(self.device.type, dtype=dtype)
+
+    def resolve_sampling(self, sampler: str | None, steps: int | None) -> tuple[str, int]:
+        """``(sampler, steps)`` of a call: given values, else :attr:`sampling` (a sampler alone: its own default)."""
+        default_sampler, default_steps = self.sampling
+        if sampler is None:
+            sampler = default_sampler
+        if steps is None:
+            steps = default_steps if sampler == default_sampler else DEFAULT_STEPS
+        return sampler, steps
 
     def _sampler(self, sampler: str, steps: int) -> Sampler:
         return make_sampler(sampler, self.diffusion, steps)
@@ -693,6 +733,11 @@ class MotionCraft:
         }
         motion = Motion(data=data.contiguous(), fps=FPS, present=self.model.present.cpu().clone(), meta=meta)
         return motion.neutralized()  # never-present values: the neutral raw value, whatever the statistics
+
+
+def _record_constraints(motion: Motion, plan: ConstraintPlan) -> None:
+    motion.meta["constraints"] = json.dumps(plan.described, sort_keys=True)
+    motion.meta["constraints_written_back"] = plan.written_back
 
 
 def _check_cleanup(cleanup: str | None) -> None:

@@ -65,8 +65,8 @@ class MotionStream:
         modality: str | None = None,
         text: str | None = None,
         seed: int = 0,
-        steps: int = 50,
-        sampler: str = "ddim",
+        steps: int | None = None,
+        sampler: str | None = None,
         guidance: Any = None,
         guidance_form: str | None = None,
         scales: Any = None,
@@ -94,6 +94,7 @@ class MotionStream:
             raise ConfigError(f"no {modality} branch is loaded (loaded branches: {have}); pass it with --branch")
         self.pipeline, self.modality, self.text = pipeline, modality, text
         self.sample_rate, self.lookahead = int(sample_rate), lookahead
+        sampler, steps = pipeline.resolve_sampling(sampler, steps)
         self.seed, self.steps, self.sampler, self.precision = int(seed), int(steps), sampler, precision
         self.guidance, self.scales = guidance, scales
         self.guidance_form = pipeline._guidance_form(guidance_form)

@@ -7,12 +7,12 @@ YAML/JSON (``[{at: 0, text: ...}, ...]``, or ``{timeline: [...], constraints: [.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from motioncraft.errors import ConfigError, InputFileError
+from motioncraft.io.text import parse_json_or_yaml, read_text_file
 
 
 @dataclass(frozen=True)
@@ -86,19 +86,9 @@ def parse_at(value: str) -> list[float]:
 def read_timeline(path: str | Path) -> tuple[list[str], list[float]]:
     """Prompts and their start times from a timeline file (YAML/JSON list or ``SECONDS caption`` lines)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputFileError("timeline file not found", path=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"cannot read timeline file ({exc})", path=path) from None
+    text = read_text_file(path, "timeline file")
     if path.suffix.lower() in {".json", ".yaml", ".yml"}:
-        import yaml
-
-        try:
-            data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-        except (json.JSONDecodeError, yaml.YAMLError) as exc:
-            raise InputFileError(f"invalid timeline ({str(exc).splitlines()[0]})", path=path) from None
+        data = parse_json_or_yaml(text, path, "invalid timeline")
         if isinstance(data, dict) and "timeline" in data:  # {timeline: [...], constraints: [...]}
             data = data["timeline"]
         if not isinstance(data, list) or not all(isinstance(d, dict) and {"at", "text"} <= set(d) for d in data):

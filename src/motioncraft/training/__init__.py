@@ -1,4 +1,4 @@
-"""Training: LightningModules for stage 1 (text-to-motion) and stage 2 (control branches), and their callbacks.
+"""Training: LightningModules for stage 1 (text-to-motion), stage 2 (control branches) and distillation, and callbacks.
 
 Importing this package is cheap; Lightning loads with the first name used (so ``motioncraft fit`` can refuse
 a bad recipe before paying for it).
@@ -16,6 +16,7 @@ _LAZY = {
     "NonFiniteLossError": "motioncraft.training.diffusion",
     "cosine_with_warmup": "motioncraft.training.optim",
     "TextToMotionTraining": "motioncraft.training.text_to_motion",
+    "ConsistencyDistillation": "motioncraft.training.distill",
     "ControlTraining": "motioncraft.training.control",
     "ExportBranch": "motioncraft.training.control",
     "feature_statistics": "motioncraft.training.control",
@@ -27,6 +28,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.training.callbacks import ExportModel  # noqa: F401
     from motioncraft.training.control import ControlTraining, ExportBranch, feature_statistics  # noqa: F401
     from motioncraft.training.diffusion import NonFiniteLossError  # noqa: F401
+    from motioncraft.training.distill import ConsistencyDistillation  # noqa: F401
     from motioncraft.training.optim import cosine_with_warmup  # noqa: F401
     from motioncraft.training.progress import StepProgressBar  # noqa: F401
     from motioncraft.training.text_to_motion import TextToMotionTraining  # noqa: F401

@@ -14,7 +14,9 @@ from motioncraft.checkpoints import save_model
 class ExportModel(L.Callback):
     """At the end of ``fit``, write the model as a bundle (``config.json`` + ``model.safetensors``).
 
-    ``dirpath`` defaults to ``<trainer.default_root_dir>/model``. The bundle is what
+    ``dirpath`` defaults to ``<trainer.default_root_dir>/model``. A module with ``bundle_extra()`` adds what it
+    returns to the config (the distillation's schedule and ``distilled`` record); otherwise the schedule comes
+    from its ``diffusion_steps``/``beta_start``/``beta_end`` hyperparameters. The bundle is what
     ``motioncraft.load`` and ``motioncraft generate --model`` read; it is rewritten at each fit end.
     """
 
@@ -33,7 +35,10 @@ class ExportModel(L.Callback):
             "training": {"global_step": int(trainer.global_step), "epoch": int(trainer.current_epoch)}
         }
         diffusion = getattr(pl_module, "diffusion", None)
-        if diffusion is not None:
+        bundle_extra = getattr(pl_module, "bundle_extra", None)
+        if callable(bundle_extra):  # a module that knows what its bundle records (e.g. a distilled student)
+            extra.update(bundle_extra())
+        elif diffusion is not None:
             h = pl_module.hparams
             extra["diffusion"] = {
                 "num_steps": int(h["diffusion_steps"]),
