@@ -10,7 +10,7 @@ model:
     steps: 4
     text_guidance: null      # the generation schedule w(t) = 1 + 6.5 t/T is distilled in
     ema_decay: 0.95
-    velocity_loss_weight: 1.0 # prices the few-step jitter the x0 MSE barely sees
+    velocity_loss_weight: 0.0 # measured at 1: no change in jitter or FID (benchmarks/RESULTS.md)
     cond_dropout: 0.1
     lr: 1.0e-4
     min_lr: 1.0e-5

@@ -145,6 +145,26 @@ def test_velocity_loss_and_loss_weights_enter_the_loss():
         tiny_module(velocity_loss_weight=-1.0)
 
 
+def test_the_velocity_loss_can_be_limited_to_low_noise_rows(monkeypatch):
+    batch = clip_batch(num=4)
+    ungated = tiny_module(velocity_loss_weight=1.0, velocity_loss_max_t=None)
+    gated = tiny_module(velocity_loss_weight=1.0, velocity_loss_max_t=500)
+    gated.load_state_dict(ungated.state_dict())
+    # timesteps 100 and 900 for two rows each: the gated loss keeps the two low-noise rows, weighted by their share
+    monkeypatch.setattr(torch, "randint", lambda *a, **k: torch.tensor([100, 900, 100, 900]))
+    a = ungated.diffusion_loss(batch, torch.Generator().manual_seed(3))
+    b = gated.diffusion_loss(batch, torch.Generator().manual_seed(3))
+    assert float(b["mse"]) == pytest.approx(float(a["mse"]))
+    low = {k: v[[0, 2]] if isinstance(v, torch.Tensor) else [v[0], v[2]] for k, v in batch.items()}
+    monkeypatch.setattr(torch, "randint", lambda *a, **k: torch.tensor([100, 100]))
+    only_low = ungated.diffusion_loss(low, torch.Generator().manual_seed(3))
+    assert 0 < float(b["vel"]) < float(a["vel"])
+    assert float(b["vel"]) == pytest.approx(0.5 * float(only_low["vel"]), rel=0.3)
+    for bad in (0, 1001, 2.5):
+        with pytest.raises(ConfigError, match="velocity_loss_max_t"):
+            tiny_module(velocity_loss_max_t=bad)
+
+
 def test_exported_config_records_the_representation_and_reloads_it():
     from motioncraft.models.text_to_motion import TextToMotionModel
 
@@ -164,6 +184,7 @@ def test_defaults_are_the_measured_best_representation_and_loss():
     module = tiny_module()
     assert module.model.representation == MotionRepresentation(canonical=True, root="velocity")
     assert module.hparams.velocity_loss_weight == 1.0
+    assert module.hparams.velocity_loss_max_t == 500  # "The velocity loss where the noise is low"
 
 
 def test_a_sequence_without_caption_trains_as_an_unconditional_row(monkeypatch):
@@ -224,3 +245,34 @@ def test_a_size_that_is_not_one_of_the_named_ones_is_a_one_line_recipe_error(tmp
         validate_recipe("t2m/tiny-synth", [f"trainer.default_root_dir={tmp_path}", "model.size=huge"])
     message = str(info.value)
     assert "\n" not in message and "size" in message and "huge" in message and "small-deep" in message
+
+
+def test_the_foot_contact_loss_prices_planted_feet_that_move():
+    from motioncraft.diffusion.losses import foot_contact_loss
+
+    feet = torch.zeros(1, 4, 2, 3)
+    feet[0, :, 0, 0] = torch.tensor([0.0, 0.01, 0.02, 0.03])  # joint 0 slides 1 cm a frame: 0.3 m/s at 30 fps
+    planted = torch.tensor([[[True, True]] * 4])
+    assert float(foot_contact_loss(feet, planted)) == pytest.approx(0.09 / 2, rel=1e-5)  # half the joints slide
+    swinging = torch.tensor([[[False, True]] * 4])
+    assert float(foot_contact_loss(feet, swinging)) == 0.0  # a foot in the air may move
+    frame_mask = torch.tensor([[True, True, False, False]])
+    assert float(foot_contact_loss(feet, planted, frame_mask)) == pytest.approx(0.09 / 2, rel=1e-5)
+
+
+def test_the_foot_contact_term_enters_the_loss_and_trains_the_network():
+    batch = clip_batch(num=2)
+    batch["motion"].zero_()  # the rest pose standing still: every foot joint planted on the floor
+    plain = tiny_module()
+    footed = tiny_module(foot_contact_loss_weight=3.0)
+    footed.load_state_dict(plain.state_dict())
+    a = plain.diffusion_loss(batch, torch.Generator().manual_seed(3))
+    b = footed.diffusion_loss(batch, torch.Generator().manual_seed(3))
+    assert "foot" not in a and float(b["foot"]) > 0  # the untrained prediction moves the planted feet
+    expected = b["mse"] + 1.0 * b["vel"] + 0.01 * b["aux"] + 3.0 * b["foot"]
+    assert float(b["loss"]) == pytest.approx(float(expected), rel=1e-5)
+    b["foot"].backward()
+    grads = [p.grad for p in footed.model.backbone.parameters() if p.grad is not None]
+    assert grads and any(float(g.abs().sum()) > 0 for g in grads)
+    with pytest.raises(ConfigError, match="foot_contact_loss_weight"):
+        tiny_module(foot_contact_loss_weight=-1.0)

@@ -41,6 +41,32 @@ def velocity_loss(
     return squared.sum() / valid.sum().clamp(min=1).to(pred.dtype)
 
 
+def foot_contact_loss(
+    pred_feet: Tensor, real_contact: Tensor, frame_mask: Tensor | None = None, fps: float = 30.0
+) -> Tensor:
+    """Mean squared speed (m/s)² of the predicted contact joints where the real ones are in contact (MDM's
+    ``L_foot``): ``pred_feet`` ``(B, F, J, 3)`` metres, ``real_contact`` ``(B, F, J)`` bool.
+
+    A foot the data plants must not slide in the prediction; a gliding walk (the root moving, the planted feet
+    moving with it) costs this term its walking speed squared, a stepping one nothing. The speed between
+    frames ``f`` and ``f + 1`` counts where the real joint is in contact at ``f`` and both frames are real.
+    """
+    if pred_feet.dim() != 4 or real_contact.shape != pred_feet.shape[:3]:
+        raise ValueError(
+            f"expected feet (B, F, J, 3) and contacts (B, F, J), got {tuple(pred_feet.shape)} and "
+            f"{tuple(real_contact.shape)}"
+        )
+    if pred_feet.shape[1] < 2:
+        return pred_feet.new_zeros(())
+    valid = real_contact[:, :-1].to(torch.bool)
+    if frame_mask is not None:
+        fm = frame_mask.to(device=pred_feet.device, dtype=torch.bool)
+        valid = valid & (fm[:, 1:] & fm[:, :-1])[..., None]
+    speed2 = (torch.diff(pred_feet, dim=1) * fps).square().sum(-1)
+    squared = torch.where(valid, speed2, torch.zeros((), dtype=speed2.dtype, device=speed2.device))
+    return squared.sum() / valid.sum().clamp(min=1).to(speed2.dtype)
+
+
 def value_weights(weights: Mapping[str, float] | None) -> Tensor | None:
     """A ``(322,)`` per-value loss weight from ``{name: weight}``; names are storage slices (``trans``,
     ``pose_hand``, ...) or body parts (``left_arm``, ...); unnamed values weigh 1. ``None``/empty -> None."""

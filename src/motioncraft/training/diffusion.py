@@ -61,6 +61,8 @@ class DiffusionTraining(L.LightningModule):
             self.log("train/moe_aux", out["aux"], batch_size=b)
         if "vel" in out:
             self.log("train/vel", out["vel"], batch_size=b)
+        if "foot" in out:
+            self.log("train/foot", out["foot"], batch_size=b)
         return out["loss"]
 
     def _eval_step(self, batch: dict[str, Any], batch_idx: int, prefix: str) -> Tensor:

@@ -60,8 +60,8 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
             follows the teacher's, so speech- or music-only generation keeps a null text).
         aux_loss_weight: weight of the MoE load-balancing loss, as stage 1 (it only reaches the routers).
         velocity_loss_weight: weight of the MSE of frame-to-frame differences between the student's prediction and
-            its target (stage 1's ``L_vel``): without it the student's few-step motion is about twice as jerky as
-            the teacher's at the same FID (benchmarks/RESULTS.md, "Distilled backbone").
+            its target (stage 1's ``L_vel``); off by default: at weight 1 it left the student's jitter and FID
+            where they were (benchmarks/RESULTS.md, "Distilled backbone").
         lr, min_lr, weight_decay, warmup_steps: Adam with linear warm-up and cosine decay, as stage 1.
     """
 
@@ -77,7 +77,7 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
         ema_decay: float = 0.95,
         cond_dropout: float = 0.1,
         aux_loss_weight: float = 0.01,
-        velocity_loss_weight: float = 1.0,
+        velocity_loss_weight: float = 0.0,
         lr: float = 1e-4,
         min_lr: float = 1e-5,
         weight_decay: float = 0.0,

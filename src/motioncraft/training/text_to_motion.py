@@ -9,12 +9,14 @@ from torch import Tensor
 
 from motioncraft.data.datamodule import mix_seeds
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
-from motioncraft.diffusion.losses import value_weights, velocity_loss
+from motioncraft.diffusion.losses import foot_contact_loss, value_weights, velocity_loss
 from motioncraft.errors import ConfigError
 from motioncraft.models.config import BackboneConfig, SizeName
 from motioncraft.models.text_to_motion import TextToMotionModel
 from motioncraft.motion.layout import FRAME_DIM
-from motioncraft.motion.representation import MotionRepresentation, RootEncoding
+from motioncraft.motion.representation import Anchor, MotionRepresentation, RootEncoding
+from motioncraft.skeleton.contact import CONTACT_JOINTS, foot_contacts
+from motioncraft.skeleton.fk import joint_positions
 from motioncraft.training.diffusion import (
     DiffusionTraining,
     NonFiniteLossError,  # noqa: F401 - re-exported
@@ -56,7 +58,12 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
     ``canonical_windows`` puts every training window's first frame at the ground-plane origin facing +Z;
     ``root_encoding="velocity"`` models the root's per-frame ground-plane step instead of its position.
     Loss: the masked x0 MSE with optional per-value ``loss_weights`` (``{slice or part name: weight}``),
-    plus ``velocity_loss_weight`` times the MSE of frame-to-frame differences (MDM's ``L_vel``).
+    plus ``velocity_loss_weight`` times the MSE of frame-to-frame differences (MDM's ``L_vel``);
+    ``velocity_loss_max_t`` (default 500, measured in benchmarks/RESULTS.md) limits that term to the rows noised
+    below that timestep (the others add 0 to it; ``None``: every row);
+    ``foot_contact_loss_weight`` adds MDM's foot-contact term (:func:`~motioncraft.diffusion.losses.foot_contact_loss`:
+    the predicted feet's squared speed where the real feet are planted, through forward kinematics of the
+    decoded windows on the neutral body).
     ``text_backend_options`` go to the text backend, e.g. ``{name_or_path: /models/clip-vit-base-patch32}`` for
     CLIP weights in a local folder instead of the Hugging Face cache.
     """
@@ -87,12 +94,22 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         canonical_windows: bool = True,
         root_encoding: RootEncoding = "velocity",
         velocity_loss_weight: float = 1.0,
+        velocity_loss_max_t: int | None = 500,
+        foot_contact_loss_weight: float = 0.0,
         loss_weights: dict[str, float] | None = None,
         text_backend_options: dict[str, Any] | None = None,
     ):
         super().__init__()
         if velocity_loss_weight < 0:
             raise ConfigError(f"velocity_loss_weight must be >= 0, got {velocity_loss_weight}")
+        if foot_contact_loss_weight < 0:
+            raise ConfigError(f"foot_contact_loss_weight must be >= 0, got {foot_contact_loss_weight}")
+        if velocity_loss_max_t is not None and not (
+            isinstance(velocity_loss_max_t, int) and 1 <= velocity_loss_max_t <= diffusion_steps
+        ):
+            raise ConfigError(
+                f"velocity_loss_max_t must be a timestep in 1..{diffusion_steps} or null, got {velocity_loss_max_t!r}"
+            )
         if not 0.0 <= cond_dropout < 1.0:
             raise ConfigError(f"cond_dropout must be in [0, 1), got {cond_dropout}")
         if lr <= 0 or min_lr < 0 or min_lr > lr:
@@ -166,9 +183,29 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         loss = mse + self.hparams.aux_loss_weight * aux
         out = {"mse": mse, "aux": aux}
         if self.hparams.velocity_loss_weight > 0:
-            out["vel"] = velocity_loss(pred, x0, batch["present"], batch["frame_mask"])
+            out["vel"] = self._velocity_loss(pred, x0, t, batch)
             loss = loss + self.hparams.velocity_loss_weight * out["vel"]
+        if self.hparams.get("foot_contact_loss_weight", 0.0) > 0:
+            out["foot"] = self._foot_contact_loss(pred, x0, batch["frame_mask"])
+            loss = loss + self.hparams.foot_contact_loss_weight * out["foot"]
         return {"loss": loss, **out}
+
+    def _foot_contact_loss(self, pred: Tensor, x0: Tensor, frame_mask: Tensor) -> Tensor:
+        # both windows decoded in the same frame (the window's own), so their foot speeds compare
+        anchor = Anchor.identity(x0.shape[0], device=x0.device, dtype=x0.dtype)
+        with torch.no_grad():
+            real = foot_contacts(joint_positions(self.model.decode_motion(x0, anchor), betas_from_motion=False))
+        feet = joint_positions(self.model.decode_motion(pred, anchor), betas_from_motion=False)
+        return foot_contact_loss(feet[..., list(CONTACT_JOINTS), :], real, frame_mask)
+
+    def _velocity_loss(self, pred: Tensor, x0: Tensor, t: Tensor, batch: dict[str, Any]) -> Tensor:
+        max_t = self.hparams.get("velocity_loss_max_t")
+        if max_t is None:
+            return velocity_loss(pred, x0, batch["present"], batch["frame_mask"])
+        rows = t < max_t
+        # the mean over the gated rows, times their share: a row above max_t adds 0, one below what it adds ungated
+        gated = velocity_loss(pred, x0, batch["present"], batch["frame_mask"] & rows[:, None])
+        return gated * rows.to(pred.dtype).mean()
 
     # -- checkpoints --------------------------------------------------------------------
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
