@@ -39,6 +39,12 @@ def long_wav(tmp_path) -> Path:
     return write_wav(tmp_path / "long.wav", 10.5)
 
 
+@pytest.fixture(scope="module")
+def voice_48k(tmp_path_factory) -> Path:
+    """3 s of the test signal at a browser microphone's 48 kHz."""
+    return write_wav(tmp_path_factory.mktemp("mic") / "voice.wav", 3.0, rate=48000)
+
+
 @dataclass
 class Server:
     url: str

@@ -5,7 +5,7 @@ browser download is never used: ``executable_path`` points at the system browser
 makes to a host other than 127.0.0.1 is aborted and recorded, so the page must work offline.
 
 ``MOTIONCRAFT_SCREENSHOT=docs/images/serve.png`` makes the first test save its full-page screenshot there
-(the README's picture).
+(the README's picture); ``MOTIONCRAFT_LIVE_SCREENSHOT=F`` saves the Live tab while it streams.
 """
 
 from __future__ import annotations
@@ -33,17 +33,23 @@ LEFT, RIGHT = (47, 111, 219), (217, 83, 79)  # the viewer's left/right bone colo
 
 
 @pytest.fixture(scope="module")
-def browser():
+def driver():
+    """One Playwright per module: its sync API cannot run two at once in a thread."""
     with playwright.sync_playwright() as p:
-        chromium = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"])
-        yield chromium
-        chromium.close()
+        yield p
 
 
-@pytest.fixture
-def page(browser, server):
-    """A fresh page on the app; ``page.outside`` lists every request that tried to leave 127.0.0.1."""
-    context = browser.new_context(viewport={"width": 1180, "height": 860}, accept_downloads=True)
+@pytest.fixture(scope="module")
+def browser(driver):
+    chromium = driver.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"])
+    yield chromium
+    chromium.close()
+
+
+def open_page(browser, url: str, **context_options):
+    """A new context and page on ``url``, once the app has rendered; ``page.outside`` lists every request that
+    tried to leave 127.0.0.1. (Not "networkidle": the page holds a connection open for its live stream.)"""
+    context = browser.new_context(viewport={"width": 1180, "height": 860}, **context_options)
     outside: list[str] = []
 
     def gate(route):
@@ -57,7 +63,15 @@ def page(browser, server):
     context.route("**/*", gate)
     page = context.new_page()
     page.outside = outside
-    page.goto(server.url, wait_until="networkidle")
+    page.goto(url, wait_until="load")
+    page.locator("#mc-generate").wait_for(timeout=60_000)
+    return context, page
+
+
+@pytest.fixture
+def page(browser, server):
+    """A fresh page on the app (:func:`open_page`)."""
+    context, page = open_page(browser, server.url, accept_downloads=True)
     yield page
     context.close()
 
@@ -166,3 +180,51 @@ def test_audio_upload_and_a_bad_upload(page, server, wav, tmp_path):
     speech.get_by_role("button", name="Clear").click()
     assert generate(page, prompt="a person waves", seconds="1").startswith("Generated 1.00 s")
     assert page.outside == [], f"the page tried to reach the network: {page.outside}"
+
+
+@pytest.fixture(scope="module")
+def fake_microphone(driver, voice_48k):
+    """A Chromium whose microphone plays a speech-like wav (Chromium's fake capture device, looped)."""
+    args = [
+        "--no-sandbox",
+        "--disable-gpu",
+        "--use-fake-ui-for-media-stream",
+        "--use-fake-device-for-media-stream",
+        f"--use-file-for-fake-audio-capture={voice_48k}",
+    ]
+    chromium = driver.chromium.launch(executable_path=CHROMIUM, args=args)
+    yield chromium
+    chromium.close()
+
+
+def test_live_tab_follows_the_microphone(fake_microphone, server):
+    context, page = open_page(fake_microphone, server.url, permissions=["microphone"])
+    try:
+        page.get_by_role("tab", name="Live (microphone)").click()
+        mic = page.locator("#mc-live-mic")
+        mic.get_by_role("button", name="Record").click()
+        status = page.locator("#mc-live-status [data-testid=markdown]")
+        # a few seconds of the looped voice: motion comes out chunk by chunk while recording goes on
+        page.wait_for_function(
+            "() => /([2-9]|\\d\\d)\\.0 s of motion out/.test("
+            "document.querySelector('#mc-live-status [data-testid=markdown]').innerText)",
+            timeout=GENERATE_TIMEOUT_MS,
+        )
+        view = "document.querySelector('#mc-live-view .mc-viewer').mcViewer"
+        page.wait_for_function(f"() => {view} !== undefined && {view}.numFrames >= 60")
+        pixels = np.asarray(
+            PIL.open(io.BytesIO(page.locator("#mc-live-view canvas").screenshot())).convert("RGB"), dtype=np.int16
+        )
+        assert near(pixels, LEFT) > 30 and near(pixels, RIGHT) > 30, "no skeleton drawn in the live view"
+        shot = os.environ.get("MOTIONCRAFT_LIVE_SCREENSHOT")
+        if shot:
+            PIL.open(io.BytesIO(page.screenshot(full_page=True))).convert("RGB").save(shot)
+        mic.get_by_role("button", name="Stop").click()
+        page.wait_for_function(
+            "() => document.querySelector('#mc-live-status [data-testid=markdown]').innerText.startsWith('Stopped.')",
+            timeout=GENERATE_TIMEOUT_MS,
+        )
+        assert "Error" not in status.inner_text()
+        assert page.outside == [], f"the page tried to reach the network: {page.outside}"
+    finally:
+        context.close()

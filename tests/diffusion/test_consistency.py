@@ -6,7 +6,14 @@ import pytest
 import torch
 
 from motioncraft.diffusion.consistency import ConsistencySampler, consistency_grid, consistency_timesteps
-from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS, make_sampler, sampling_defaults
+from motioncraft.diffusion.ddim import DDIMSampler
+from motioncraft.diffusion.samplers import (
+    DEFAULT_SAMPLER,
+    DEFAULT_STEPS,
+    make_sampler,
+    sampler_options,
+    sampling_defaults,
+)
 from motioncraft.diffusion.schedule import GaussianDiffusion
 from motioncraft.errors import ConfigError
 
@@ -84,3 +91,46 @@ def test_a_distilled_bundle_names_its_sampler_and_others_get_ddim50():
     # a record this version cannot use falls back rather than failing at generation time
     assert sampling_defaults({"distilled": {"sampler": "lcm-v9", "steps": 4}}) == (DEFAULT_SAMPLER, DEFAULT_STEPS)
     assert sampling_defaults({"distilled": {"sampler": "consistency", "steps": 0}}) == (DEFAULT_SAMPLER, DEFAULT_STEPS)
+
+
+def test_without_fresh_noise_each_step_is_a_ddim_step_on_the_grid():
+    diffusion = GaussianDiffusion()
+    f = GaussianConsistency(diffusion, mean=0.7, std=1.3)
+    x_T = torch.randn(256, 2, generator=torch.Generator().manual_seed(3))
+    sampler = ConsistencySampler(diffusion, num_steps=4, fresh_noise=0.0)
+    a = sampler.sample(f, x_T.shape, x_T=x_T, generator=1)
+    assert torch.equal(a, sampler.sample(f, x_T.shape, x_T=x_T, generator=2))  # draws nothing
+    ddim = DDIMSampler(diffusion, num_steps=4)
+    ddim.schedule = sampler.schedule  # DDIM (η = 0) over 980, 740, 480, 240 instead of its own grid
+    torch.testing.assert_close(a, ddim.sample(f, x_T.shape, x_T=x_T))
+
+
+def test_partial_fresh_noise_lies_between_the_implied_noise_and_a_fresh_draw():
+    diffusion = GaussianDiffusion()
+    f = GaussianConsistency(diffusion, mean=0.0, std=1.0)
+    x_T = torch.randn(4096, 2, generator=torch.Generator().manual_seed(4))
+    out = {
+        gamma: ConsistencySampler(diffusion, 3, fresh_noise=gamma).sample(f, x_T.shape, x_T=x_T, generator=9)
+        for gamma in (0.0, 0.5, 1.0)
+    }
+    # the same draws scaled by γ: the γ = 0.5 samples sit between the deterministic and the fully fresh ones
+    far, near = (out[1.0] - out[0.0]).abs().mean(), (out[0.5] - out[0.0]).abs().mean()
+    assert 0.2 * far < near < 0.8 * far
+
+
+@pytest.mark.parametrize("gamma", [-0.1, 1.5, float("nan")])
+def test_fresh_noise_outside_0_1_is_a_config_error(gamma):
+    with pytest.raises(ConfigError, match="fresh_noise is a fraction in"):
+        ConsistencySampler(GaussianDiffusion(), 4, fresh_noise=gamma)
+
+
+def test_a_distilled_bundle_may_record_its_fresh_noise():
+    record = {"distilled": {"sampler": "consistency", "steps": 4, "fresh_noise": 0.3}}
+    assert sampler_options(record) == {"fresh_noise": 0.3}
+    assert sampler_options({"distilled": {"sampler": "consistency", "steps": 4}}) == {}  # older bundles: γ = 1
+    assert sampler_options({"distilled": {"sampler": "consistency", "steps": 4, "fresh_noise": 2}}) == {}
+    assert sampler_options({}) == {} and sampler_options(None) == {}
+    sampler = make_sampler("consistency", GaussianDiffusion(), 4, **sampler_options(record))
+    assert isinstance(sampler, ConsistencySampler) and sampler.fresh_noise == 0.3
+    with pytest.raises(ConfigError, match="the ddim sampler has no option fresh_noise"):
+        make_sampler("ddim", GaussianDiffusion(), 4, fresh_noise=0.3)

@@ -87,7 +87,7 @@ def fit(mod: ConsistencyDistillation, dataset: Path, root: Path, steps: int = 3)
 
 @pytest.fixture(scope="module")
 def distilled(teacher, dataset, tmp_path_factory) -> tuple[ConsistencyDistillation, dict, Path]:
-    mod = ConsistencyDistillation(str(teacher), steps=3, lr=1e-3, min_lr=1e-4)
+    mod = ConsistencyDistillation(str(teacher), steps=3, lr=1e-3, min_lr=1e-4, fresh_noise=0.4)
     before = {k: v.clone() for k, v in mod.state_dict().items()}
     root = tmp_path_factory.mktemp("distill")
     fit(mod, dataset, root)
@@ -115,6 +115,7 @@ def test_the_exported_student_records_its_sampler_and_its_teacher(distilled, tea
         "method": "consistency",
         "sampler": "consistency",
         "steps": 3,
+        "fresh_noise": 0.4,
         "grid": 50,
         "text_guidance": "1 + 6.5 t/T",
         "teacher": {"path": str(teacher), "backbone_id": teacher_id},
@@ -128,6 +129,8 @@ def test_generation_defaults_to_the_students_sampler_with_one_pass_per_step(dist
     _, _, bundle = distilled
     mc = MotionCraft.load(bundle, device="cpu")
     assert mc.sampling == ("consistency", 3) and mc.text_guidance_baked
+    assert mc.sampler_options == {"fresh_noise": 0.4}
+    assert mc._sampler("consistency", 3).fresh_noise == 0.4  # the recorded option reaches the sampler
     assert mc.resolve_sampling(None, None) == ("consistency", 3)
     assert mc.resolve_sampling(None, 2) == ("consistency", 2)
     assert mc.resolve_sampling("ddim", None) == ("ddim", 50)
@@ -200,6 +203,7 @@ def test_checkpoints_leave_out_the_teacher_and_restore_it(distilled, teacher, tm
         ({"text_guidance": -1.0}, "text_guidance must be >= 0"),
         ({"velocity_loss_weight": -1.0}, "velocity_loss_weight must be >= 0"),
         ({"lr": 1e-5, "min_lr": 1e-4}, "min_lr <= lr"),
+        ({"fresh_noise": 1.5}, r"fresh_noise must be a fraction in \[0, 1\]"),
     ],
 )
 def test_bad_settings_are_config_errors(teacher, kwargs, fragment):

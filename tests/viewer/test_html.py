@@ -35,6 +35,10 @@ def test_payload_carries_the_joints_and_the_floor():
     assert payload["floor_y"] == pytest.approx(joints[..., 1].min())  # no floor given: the lowest joint
     assert viewer_payload(joints, PARENTS, 25.0, floor_y=-2.0)["floor_y"] == -2.0
     assert viewer_payload(joints, PARENTS, 25.0)["sides"] == [0, 0, 0]
+    # playback's first frame (a live view starts at its newest chunk), clamped to the frames there are
+    assert viewer_payload(joints, PARENTS, 25.0)["start"] == 0
+    assert viewer_payload(joints, PARENTS, 25.0, start=2)["start"] == 2
+    assert viewer_payload(joints, PARENTS, 25.0, start=9)["start"] == 3
 
 
 def test_html_is_self_contained_and_escapes_its_data():

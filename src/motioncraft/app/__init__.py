@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 from motioncraft._lazy import lazy_exports
 
 _LAZY = {
+    "LiveSession": "motioncraft.app.live",
     "Request": "motioncraft.app.session",
     "Result": "motioncraft.app.session",
     "Studio": "motioncraft.app.session",
@@ -19,6 +20,7 @@ _LAZY = {
 }
 
 if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.app.live import LiveSession  # noqa: F401
     from motioncraft.app.page import build_page, launch  # noqa: F401
     from motioncraft.app.session import Request, Result, Studio  # noqa: F401
 

@@ -1,9 +1,11 @@
 """The Gradio page of ``motioncraft serve``: inputs on the left, the 3D view, the video and downloads on the right.
 
-One Gradio event, ``generate`` (also the page's HTTP API, ``/generate``), runs a
-:class:`~motioncraft.app.session.Request` through :class:`~motioncraft.app.session.Studio`. Gradio's queue is
-the worker: one request at a time on the shared model (``concurrency_limit=1``), at most ``max_queue``
-waiting, each with a progress bar over the sampling steps. A user error is shown as one short line in the
+The Generate tab's event, ``generate`` (also the page's HTTP API, ``/generate``), runs a
+:class:`~motioncraft.app.session.Request` through :class:`~motioncraft.app.session.Studio`. With a loaded branch
+whose plugin can stream (speech), the Live tab streams the microphone in 1 s chunks (``/live``) through a
+:class:`~motioncraft.app.live.LiveSession` per browser session. Gradio's queue is the worker: one event at a
+time on the shared model (one ``concurrency_id``, limit 1), at most ``max_queue`` waiting, a generation with a
+progress bar over the sampling steps. A user error is shown as one short line in the
 status box; an internal error as its type only (the traceback goes to the server's log, never to the page).
 
 Offline by construction: Gradio serves its own scripts and fonts (the theme uses locally served fonts only),
@@ -23,6 +25,8 @@ from motioncraft.errors import MotionCraftError
 __all__ = ["build_page", "launch", "page_head"]
 
 LOG = logging.getLogger("motioncraft.serve")
+#: the one worker every model-using event queues on (generation and live chunks share the loaded model)
+WORKER = "model"
 _CSS = """
 #mc-status p { margin: 0; }
 #mc-status .mc-error { color: #b42318; font-weight: 600; }
@@ -46,8 +50,16 @@ def page_head() -> str:
     return f"<script>{viewer_script()}</script>"
 
 
-def build_page(studio: Studio, *, max_queue: int = 16, default_steps: int = 50, title: str = "MotionCraft") -> Any:
-    """The page as a queued ``gr.Blocks`` (launch it with :func:`launch`)."""
+def build_page(
+    studio: Studio,
+    *,
+    max_queue: int = 16,
+    default_steps: int = 50,
+    live_steps: int | None = None,
+    title: str = "MotionCraft",
+) -> Any:
+    """The page as a queued ``gr.Blocks`` (launch it with :func:`launch`); ``live_steps``: the Live tab's default
+    steps per window (None: a stream's default, :func:`~motioncraft.generation.streaming.stream_steps`)."""
     gr = _gradio()
     modalities = studio.modalities
     with gr.Blocks(title=title, analytics_enabled=False) as page:
@@ -56,7 +68,8 @@ def build_page(studio: Studio, *, max_queue: int = 16, default_steps: int = 50, 
             + "".join(f", {m}" for m in modalities)
             + ". Drag the 3D view to turn it around."
         )
-        with gr.Row():
+        live_modality = studio.live_modality
+        with gr.Tab("Generate", elem_id="mc-tab-generate"), gr.Row():
             with gr.Column(scale=1):
                 text = gr.Textbox(label="Prompt", placeholder="a person walks forward and waves", elem_id="mc-prompt")
                 with gr.Accordion("Prompt timeline", open=False):
@@ -138,6 +151,12 @@ def build_page(studio: Studio, *, max_queue: int = 16, default_steps: int = 50, 
                     interactive=False,
                     elem_id="mc-downloads",
                 )
+        if live_modality is not None:
+            if live_steps is None:
+                from motioncraft.generation.streaming import stream_steps
+
+                live_steps = stream_steps(studio.pipeline)
+            _live_tab(gr, studio, live_modality, live_steps)
 
         names = [
             "text",
@@ -184,9 +203,82 @@ def build_page(studio: Studio, *, max_queue: int = 16, default_steps: int = 50, 
             [view, video, files, status],
             api_name="generate",
             concurrency_limit=1,
+            concurrency_id=WORKER,
         )
     page.queue(max_size=max_queue, default_concurrency_limit=1)
     return page
+
+
+def _live_tab(gr: Any, studio: Studio, modality: str, default_steps: int) -> None:
+    """The Live tab: the microphone streams 1 s chunks; each chunk's motion replaces the 3D view, which plays
+    from the newest second (``api_name="live"``; ``/live_end`` when recording stops)."""
+    with gr.Tab("Live (microphone)", elem_id="mc-tab-live"):
+        gr.Markdown(
+            f"Talk into the microphone: the {modality} branch moves the body as you speak, one second at a time "
+            "(the view plays the newest second; its motion is out about a second after its audio).",
+        )
+        with gr.Row():
+            with gr.Column(scale=1):
+                mic = gr.Audio(
+                    label="Microphone", sources=["microphone"], type="numpy", streaming=True, elem_id="mc-live-mic"
+                )
+                text = gr.Textbox(label="Prompt held for the stream (optional)", elem_id="mc-live-prompt")
+                with gr.Row():
+                    seed = gr.Number(label="Seed", value=0, precision=0, elem_id="mc-live-seed")
+                    steps = gr.Slider(
+                        1,
+                        studio.max_steps,
+                        value=min(default_steps, studio.max_steps),
+                        step=1,
+                        label="Sampling steps per window",
+                        elem_id="mc-live-steps",
+                    )
+            with gr.Column(scale=2):
+                status = gr.Markdown("Press record to start.", elem_id="mc-live-status")
+                view = gr.HTML(label="3D view", elem_id="mc-live-view")
+        # one LiveSession per browser session, dropped 10 minutes after its last chunk
+        session = gr.State(None, time_to_live=600)
+
+    def fail(exc: Exception) -> tuple[Any, str, None]:
+        if isinstance(exc, MotionCraftError):
+            return gr.update(), _error(_short(exc)), None
+        LOG.exception("live generation failed")
+        return gr.update(), _error(f"internal error ({type(exc).__name__}); see the server log"), None
+
+    def push(chunk: Any, prompt: str, seed_value: Any, steps_value: Any, live: Any) -> tuple[Any, str, Any]:
+        if chunk is None:
+            return gr.update(), "Press record to start.", live
+        rate, samples = chunk
+        try:
+            if live is None:
+                live = studio.open_live(int(rate), text=prompt, seed=int(seed_value or 0), steps=int(steps_value))
+            update = live.push(samples, sample_rate=int(rate))
+        except Exception as exc:  # noqa: BLE001 (one line on the page either way)
+            return fail(exc)
+        return (update.viewer if update.viewer is not None else gr.update()), update.status(), live
+
+    def end(live: Any) -> tuple[Any, str, None]:
+        if live is None:
+            return gr.update(), "Press record to start.", None
+        try:
+            update = live.finish()
+        except Exception as exc:  # noqa: BLE001
+            return fail(exc)
+        viewer = update.viewer if update.viewer is not None else gr.update()
+        return viewer, f"Stopped. {update.status()}", None
+
+    mic.stream(
+        push,
+        [mic, text, seed, steps, session],
+        [view, status, session],
+        api_name="live",
+        stream_every=1.0,
+        time_limit=None,
+        concurrency_limit=1,
+        concurrency_id=WORKER,
+        show_progress="hidden",
+    )
+    mic.stop_recording(end, [session], [view, status, session], api_name="live_end", concurrency_id=WORKER)
 
 
 def launch(page: Any, studio: Studio, *, host: str = "127.0.0.1", port: int | None = None, block: bool = True) -> Any:

@@ -18,10 +18,13 @@ import uuid
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from motioncraft import __version__
 from motioncraft.errors import ConfigError, InputFileError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from motioncraft.app.live import LiveSession
 
 __all__ = ["AUDIO_SUFFIXES", "Request", "Result", "Studio"]
 
@@ -110,6 +113,45 @@ class Studio:
         except PluginError:  # a broken plugin: offer a plain file input
             return False
         return not suffixes or any(s.lower() in AUDIO_SUFFIXES for s in suffixes)
+
+    @property
+    def live_modality(self) -> str | None:
+        """The loaded branch a microphone can drive live (the one whose plugin can stream), or None."""
+        from motioncraft.errors import PluginError
+        from motioncraft.plugins.registry import Registry
+
+        registry = getattr(self.pipeline, "registry", None) or Registry.discover()
+        names = []
+        for name in self.modalities:
+            try:
+                if registry.get(name).streamer_ref:
+                    names.append(name)
+            except PluginError:
+                continue
+        return names[0] if len(names) == 1 else None
+
+    def open_live(
+        self, sample_rate: int, *, text: str | None = None, seed: int = 0, steps: int | None = None
+    ) -> LiveSession:
+        """A :class:`~motioncraft.app.live.LiveSession` on the loaded model for a microphone at ``sample_rate``
+        (``steps`` None: a stream's default, :func:`~motioncraft.generation.streaming.stream_steps`)."""
+        from motioncraft.app.live import LiveSession
+        from motioncraft.generation.streaming import stream_steps
+
+        modality = self.live_modality
+        if modality is None:
+            raise ConfigError("live motion needs exactly one loaded branch whose plugin can stream (e.g. speech)")
+        if steps is not None and not 1 <= int(steps) <= self.max_steps:
+            raise ConfigError(f"steps must be between 1 and {self.max_steps} on this server, got {steps}")
+        return LiveSession(
+            self.pipeline,
+            sample_rate=sample_rate,
+            text=text,
+            seed=seed,
+            steps=stream_steps(self.pipeline, steps=steps),
+            modality=modality,
+            view_seconds=min(10.0, self.max_seconds),
+        )
 
     # -- uploads --------------------------------------------------------------------------------
     def store_upload(self, source: str | Path, name: str | None = None) -> Path:

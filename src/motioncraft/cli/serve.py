@@ -3,7 +3,7 @@
 The page (Gradio, the ``app`` extra) takes a prompt or a prompt timeline, audio for each loaded branch
 (upload or microphone), seconds, seed, steps, guidance and branch scales, and shows the motion as an
 interactive 3D view (orbit, play/pause, scrub), the MP4 with sound, and npz / BVH / glTF / motion.json
-downloads. Requests queue on one worker sharing the model. Everything the page loads is served by this
+downloads. With a speech branch a Live tab follows the microphone: each second of voice moves the 3D view. Requests queue on one worker sharing the model. Everything the page loads is served by this
 process: it works with no network. Uploads and results live in the app's own temporary folder
 (``--workdir``), removed at exit unless given.
 """
@@ -67,7 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--steps",
         type=int,
         default=None,
-        help="the page's default sampling steps (default: the model's: 50, or a distilled model's own)",
+        help="the page's default sampling steps (default: the model's: 50, or a distilled model's own; the Live "
+        "tab: 10 per window, or a distilled model's own)",
     )
     parser.add_argument(
         "--video-size", type=_size, default=(640, 360), metavar="WxH", help="MP4 size (default 640x360)"
@@ -104,8 +105,11 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
         pipeline, root=workdir, max_seconds=args.max_seconds, video_size=args.video_size, max_steps=args.max_steps
     )
     try:
+        from motioncraft.generation.streaming import stream_steps
+
         default_steps = args.steps if args.steps is not None else pipeline.sampling[1]
-        page = build_page(studio, max_queue=args.max_queue, default_steps=default_steps)
+        live_steps = min(stream_steps(pipeline, steps=args.steps), args.max_steps)
+        page = build_page(studio, max_queue=args.max_queue, default_steps=default_steps, live_steps=live_steps)
         print(f"serving {args.model} on http://{args.host}:{args.port} (Ctrl-C to stop)", flush=True)
         launch(page, studio, host=args.host, port=args.port, block=True)
     finally:

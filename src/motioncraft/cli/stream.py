@@ -25,8 +25,6 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: sample rate of raw PCM on stdin when --sample-rate is not given
 DEFAULT_PCM_RATE = 16000
-#: sampling steps per window when neither --steps nor a distilled model's own count applies
-STREAM_STEPS = 10
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -111,14 +109,12 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
     chunks, sample_rate = _chunks(args)
 
     import motioncraft
-    from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS
-    from motioncraft.generation.streaming import MotionStream
+    from motioncraft.generation.streaming import MotionStream, stream_steps
     from motioncraft.plugins.registry import Registry
 
     registry = Registry.discover() if registry is None else registry
     pipe = motioncraft.load(args.model, branches=args.branch, device=args.device, registry=registry)
-    if args.steps is None and (args.sampler is not None or pipe.sampling == (DEFAULT_SAMPLER, DEFAULT_STEPS)):
-        args.steps = STREAM_STEPS  # live audio: fewer steps than generate's 50 (a distilled model keeps its own)
+    args.steps = stream_steps(pipe, args.sampler, args.steps)
     stream = MotionStream(
         pipe,
         sample_rate=sample_rate,

@@ -7,6 +7,12 @@ f(x_τ, τ)``, then re-noise it to the next, smaller timestep with fresh noise, 
 guidance, inpainting and constraint corrections of :class:`~motioncraft.diffusion.sampling.Sampler` apply
 unchanged.
 
+Fresh noise at every re-noising is what makes consistency samples shake: each step's prediction starts from
+new noise, so consecutive frames of the last prediction carry independent errors. ``fresh_noise`` (γ) mixes
+the noise the current step implies, ``ε̂ = (x_τ - √ᾱ_τ x̂_0) / √(1 - ᾱ_τ)``, back in: the re-noising uses
+``√(1 - γ²) ε̂ + γ ε``. ``γ = 1`` is Algorithm 1; ``γ = 0`` is a deterministic DDIM step on the same grid; in
+between trades the consistency model's error correction (fresh noise) against smoothness (the carried noise).
+
 The timesteps are points of the grid the distillation trained on (:func:`consistency_grid`, the teacher's
 DDIM-50 "leading" grid ``0, 20, …, 980``): a consistency model is only trained there. ``k`` steps start at
 the noisiest grid point and are evenly spaced in grid index, e.g. 980, 740, 480, 240 for ``k = 4`` (LCM's
@@ -43,10 +49,18 @@ def consistency_timesteps(num_steps: int, steps: int, points: int = CONSISTENCY_
 class ConsistencySampler(Sampler):
     """``num_steps`` steps of multistep consistency sampling (module docstring); ``num_steps=1`` is one call."""
 
-    def __init__(self, diffusion: GaussianDiffusion, num_steps: int = 4) -> None:
+    def __init__(self, diffusion: GaussianDiffusion, num_steps: int = 4, fresh_noise: float = 1.0) -> None:
+        if not 0.0 <= fresh_noise <= 1.0:
+            raise ConfigError(f"consistency sampling's fresh_noise is a fraction in [0, 1], got {fresh_noise!r}")
         self.schedule = diffusion.respace(consistency_timesteps(diffusion.num_steps, num_steps))
+        self.fresh_noise = float(fresh_noise)
 
     def step(self, x_t: Tensor, x0: Tensor, index: int, generator: torch.Generator | None) -> Tensor:
         if index == 0:
             return x0
-        return self.schedule.q_sample(x0, index - 1, randn(x_t.shape, generator, x_t))
+        gamma = self.fresh_noise
+        noise = randn(x_t.shape, generator, x_t) if gamma > 0 else torch.zeros_like(x_t)
+        if gamma < 1:
+            carried = self.schedule.predict_noise_from_x0(x_t, index, x0)
+            noise = (1 - gamma**2) ** 0.5 * carried + gamma * noise
+        return self.schedule.q_sample(x0, index - 1, noise)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
+from typing import Any
 
 from motioncraft.diffusion.consistency import ConsistencySampler
 from motioncraft.diffusion.ddim import DDIMSampler
@@ -28,13 +30,16 @@ DEFAULT_SAMPLER = "ddim"
 DEFAULT_STEPS = 50
 
 
-def make_sampler(name: str, diffusion: GaussianDiffusion, steps: int) -> Sampler:
-    """The sampler ``name`` of :data:`SAMPLERS` over ``steps`` steps of ``diffusion``."""
+def make_sampler(name: str, diffusion: GaussianDiffusion, steps: int, **options: Any) -> Sampler:
+    """The sampler ``name`` of :data:`SAMPLERS` over ``steps`` steps of ``diffusion`` (``options``: its keywords)."""
     if name not in SAMPLERS:
         raise ConfigError(f"unknown sampler {name!r}; expected one of {', '.join(SAMPLERS)}")
     if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= diffusion.num_steps:
         raise ConfigError(f"steps must be between 1 and {diffusion.num_steps}, got {steps!r}")
-    return SAMPLERS[name](diffusion, num_steps=steps)
+    unknown = sorted(set(options) - set(inspect.signature(SAMPLERS[name]).parameters) - {"diffusion", "num_steps"})
+    if unknown:
+        raise ConfigError(f"the {name} sampler has no option {', '.join(unknown)}")
+    return SAMPLERS[name](diffusion, num_steps=steps, **options)
 
 
 def sampling_defaults(bundle_config: Mapping[str, object] | None) -> tuple[str, int]:
@@ -45,3 +50,14 @@ def sampling_defaults(bundle_config: Mapping[str, object] | None) -> tuple[str, 
         if isinstance(sampler, str) and sampler in SAMPLERS and isinstance(steps, int) and steps >= 1:
             return sampler, steps
     return DEFAULT_SAMPLER, DEFAULT_STEPS
+
+
+def sampler_options(bundle_config: Mapping[str, object] | None) -> dict[str, Any]:
+    """Keyword options of a distilled bundle's own sampler: its consistency ``fresh_noise``, when recorded."""
+    distilled = (bundle_config or {}).get("distilled")
+    if not isinstance(distilled, Mapping) or sampling_defaults(bundle_config)[0] != "consistency":
+        return {}
+    gamma = distilled.get("fresh_noise")
+    if isinstance(gamma, bool) or not isinstance(gamma, int | float) or not 0.0 <= gamma <= 1.0:
+        return {}
+    return {"fresh_noise": float(gamma)}

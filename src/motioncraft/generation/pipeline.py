@@ -36,7 +36,13 @@ from motioncraft.diffusion.guidance import (
     guidance_terms,
     motioncraft_guidance_schedule,
 )
-from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS, make_sampler, sampling_defaults
+from motioncraft.diffusion.samplers import (
+    DEFAULT_SAMPLER,
+    DEFAULT_STEPS,
+    make_sampler,
+    sampler_options,
+    sampling_defaults,
+)
 from motioncraft.diffusion.sampling import Denoiser, PinnedDenoiser, Sampler
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.conditions import AudioInput, Condition, load_condition
@@ -75,6 +81,7 @@ class MotionCraft:
         guidance: Mapping[str, float] | None = None,
         registry: Any = None,
         sampling: tuple[str, int] | None = None,
+        sampler_options: Mapping[str, Any] | None = None,
         text_guidance_baked: bool = False,
     ):
         from motioncraft.models.controlled import ControlledModel
@@ -91,6 +98,9 @@ class MotionCraft:
         self.registry = registry
         #: ``(sampler, steps)`` when a call names neither: DDIM-50, or what a distilled model records
         self.sampling = sampling or (DEFAULT_SAMPLER, DEFAULT_STEPS)
+        #: keyword options of that default sampler (a distilled model's consistency ``fresh_noise``), used
+        #: whenever a call samples with it
+        self.sampler_options = dict(sampler_options or {})
         #: a distilled backbone learnt the teacher's guided text prediction: its text weight defaults to 1 (no null
         #: pass) instead of the ``1 + 6.5·t/T`` schedule
         self.text_guidance_baked = bool(text_guidance_baked)
@@ -151,6 +161,7 @@ class MotionCraft:
             guidance=guidance,
             registry=registry,
             sampling=sampling_defaults(config),
+            sampler_options=sampler_options(config),
             text_guidance_baked=bool(distilled),
         )
         return pipeline.to(device)
@@ -465,7 +476,8 @@ class MotionCraft:
         return sampler, steps
 
     def _sampler(self, sampler: str, steps: int) -> Sampler:
-        return make_sampler(sampler, self.diffusion, steps)
+        options = self.sampler_options if sampler == self.sampling[0] else {}
+        return make_sampler(sampler, self.diffusion, steps, **options)
 
     @torch.no_grad()
     def _sample_long(

@@ -47,6 +47,20 @@ LOOKAHEAD_MODES = ("wait", "pad")
 #: how long the first window is: ``hop`` frames (then windows reach back to ``W``) or a full window of ``W``
 FIRST_MODES = ("hop", "window")
 _INT_SCALES = {np.dtype(np.int16): 32768.0, np.dtype(np.int32): 2147483648.0}
+#: sampling steps per window of a live stream on a model without its own few-step default (generate's DDIM-50 is
+#: too slow to keep up with a voice on a CPU; benchmarks/RESULTS.md, "Streaming")
+STREAM_STEPS = 10
+
+
+def stream_steps(pipeline: MotionCraft, sampler: str | None = None, steps: int | None = None) -> int:
+    """The steps a stream samples each window with: ``steps``, else a distilled model's own, else :data:`STREAM_STEPS`."""
+    from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS
+
+    if steps is not None:
+        return int(steps)
+    if sampler is not None or pipeline.sampling == (DEFAULT_SAMPLER, DEFAULT_STEPS):
+        return STREAM_STEPS
+    return int(pipeline.sampling[1])
 
 
 class MotionStream:

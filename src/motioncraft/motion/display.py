@@ -19,11 +19,11 @@ _SIDES = tuple(1 if n.startswith("left_") else -1 if n.startswith("right_") else
 
 
 def motion_viewer_html(
-    motion: Motion, *, height: int = 420, include_script: bool = True, title: str | None = None
+    motion: Motion, *, height: int = 420, include_script: bool = True, title: str | None = None, start: int = 0
 ) -> str:
     """:func:`motioncraft.viewer.viewer_html` for ``motion``: its posed joints on the floor under its soles, the
     camera in front of its first frame; motions over :data:`~motioncraft.viewer.MAX_VIEWER_FRAMES` frames are
-    decimated in time."""
+    decimated in time. Playback starts at frame ``start`` of ``motion``."""
     motion = motion.to("cpu")
     step = max(1, math.ceil(motion.num_frames / MAX_VIEWER_FRAMES))
     data = motion.data.detach().to(torch.float64)[::step]
@@ -35,6 +35,7 @@ def motion_viewer_html(
         sides=_SIDES,
         floor_y=sole_floor_height(data, joints),
         yaw=_facing(data[0, :3]),
+        start=start // step,
         height=height,
         include_script=include_script,
         title=title,

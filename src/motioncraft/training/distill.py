@@ -63,6 +63,8 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
             its target (stage 1's ``L_vel``); off by default: at weight 1 it left the student's jitter and FID
             where they were (benchmarks/RESULTS.md, "Distilled backbone").
         lr, min_lr, weight_decay, warmup_steps: Adam with linear warm-up and cosine decay, as stage 1.
+        fresh_noise: the share of fresh noise in each re-noising the student records for its sampler
+            (:class:`~motioncraft.diffusion.consistency.ConsistencySampler`); it does not change training.
     """
 
     data_mean: Tensor
@@ -82,8 +84,11 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
         min_lr: float = 1e-5,
         weight_decay: float = 0.0,
         warmup_steps: int = 0,
+        fresh_noise: float = 1.0,
     ):
         super().__init__()
+        if not 0.0 <= fresh_noise <= 1.0:
+            raise ConfigError(f"fresh_noise must be a fraction in [0, 1], got {fresh_noise!r}")
         if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= CONSISTENCY_GRID:
             raise ConfigError(f"steps must be an integer between 1 and {CONSISTENCY_GRID}, got {steps!r}")
         if not 0.0 <= ema_decay < 1.0:
@@ -213,6 +218,7 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
                 "method": "consistency",
                 "sampler": "consistency",
                 "steps": int(self.hparams.steps),
+                "fresh_noise": float(self.hparams.fresh_noise),
                 "grid": int(self.grid.numel()),
                 "text_guidance": "1 + 6.5 t/T" if w is None else float(w),
                 "teacher": {"path": str(self.hparams.teacher), "backbone_id": self.teacher_backbone_id},

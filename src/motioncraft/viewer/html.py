@@ -43,11 +43,13 @@ def viewer_payload(
     sides: Sequence[int] | None = None,
     floor_y: float | None = None,
     yaw: float = 0.0,
+    start: int = 0,
 ) -> dict[str, Any]:
     """The JSON the viewer reads, from world joints ``(F, J, 3)`` (Y up, metres) and each joint's parent (-1:
     root): ``positions`` (base64 float32), ``parents``, ``sides`` (+1 left, -1 right, 0 midline; default all
-    0), ``fps``, ``frames``, ``floor_y`` (default: the lowest joint) and the initial camera, facing ``yaw``
-    (radians about +Y) from the front."""
+    0), ``fps``, ``frames``, ``floor_y`` (default: the lowest joint), the frame playback starts at (``start``,
+    clamped; a live view starts at its newest chunk) and the initial camera, facing ``yaw`` (radians about +Y)
+    from the front."""
     points = np.asarray(joints, dtype=np.float64)
     if points.ndim != 3 or points.shape[0] == 0 or points.shape[2] != 3 or points.shape[1] != len(parents):
         raise ValueError(f"viewer joints must be (F, {len(parents)}, 3) with F >= 1, got {points.shape}")
@@ -63,6 +65,7 @@ def viewer_payload(
         "sides": [int(s) for s in sides] if sides is not None else [0] * len(parents),
         "fps": float(fps),
         "frames": int(points.shape[0]),
+        "start": max(0, min(int(start), int(points.shape[0]) - 1)),
         "floor_y": floor,
         "center": [float(v) for v in centre],
         "distance": 1.6 * extent + 1.5,
@@ -78,6 +81,7 @@ def viewer_html(
     sides: Sequence[int] | None = None,
     floor_y: float | None = None,
     yaw: float = 0.0,
+    start: int = 0,
     height: int = 420,
     include_script: bool = True,
     title: str | None = None,
@@ -85,7 +89,7 @@ def viewer_html(
     """A self-contained ``<div class="mc-viewer">`` for the joints (:func:`viewer_payload` in its ``data-motion``
     attribute); with ``include_script`` the viewer's script follows it (notebooks); pages that load
     :func:`viewer_script` once in their head pass ``False``."""
-    data = viewer_payload(joints, parents, fps, sides=sides, floor_y=floor_y, yaw=yaw)
+    data = viewer_payload(joints, parents, fps, sides=sides, floor_y=floor_y, yaw=yaw, start=start)
     payload = html.escape(json.dumps(data, separators=(",", ":")), quote=True)
     element = f"mc-viewer-{uuid.uuid4().hex[:12]}"
     caption = f'<span class="mc-title">{html.escape(title)}</span>' if title else ""

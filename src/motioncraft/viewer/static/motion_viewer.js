@@ -36,7 +36,7 @@
     // orbit camera around the motion's centre
     var cx = data.center[0], cy = data.center[1], cz = data.center[2];
     var cam = { yaw: data.yaw, pitch: 0.25, dist: data.distance, fov: 0.7 };
-    var frame = 0, playing = true, last = null, acc = 0;
+    var frame = Math.max(0, Math.min(F - 1, data.start | 0)), playing = true, last = null, acc = 0;
 
     function joint(f, j) { var k = (f * J + j) * 3; return [pos[k], pos[k + 1], pos[k + 2]]; }
 
