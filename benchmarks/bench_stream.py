@@ -216,6 +216,9 @@ def main() -> None:
     p.add_argument("--realtime", action="store_true", help="pace chunks in real time instead of simulating")
     p.add_argument("--compare-seconds", type=float, default=60.0, help="pad vs wait over this much (0: skip)")
     p.add_argument("--quality-seconds", type=float, default=30.0, help="sanity at --steps vs 50 (0: skip)")
+    p.add_argument(
+        "--seam-fade", type=int, default=None, help="frames of the overlap fade (default: the pipeline's; 0: off)"
+    )
     p.add_argument("--json", default=None, help="also write the figures to this file")
     args = p.parse_args()
     args.files = sorted(glob.glob(SPEECH_GLOB)) if args.audio is None else args.audio
@@ -223,7 +226,10 @@ def main() -> None:
     import motioncraft
 
     pipe = motioncraft.load(args.model, branches=[args.branch], device="cpu")
+    if args.seam_fade is not None:
+        pipe.seam_fade = args.seam_fade
     report: dict = {
+        "seam_fade": pipe.seam_fade,
         "audio": [Path(f).name for f in args.files] or "synthetic",
         "torch_threads": torch.get_num_threads(),
     }

@@ -12,10 +12,12 @@ from motioncraft.diffusion import GaussianDiffusion
 from motioncraft.errors import ConfigError
 from motioncraft.generation import MotionCraft
 from motioncraft.generation.constraints import (
+    BatchCorrection,
     Inbetween,
     JointTarget,
     KeepParts,
     Keyframes,
+    OverlapFade,
     RootPath,
     compile_constraints,
 )
@@ -245,3 +247,21 @@ def test_a_batch_gives_each_prompt_its_own_constraints(pipe):
 def test_a_batch_with_the_wrong_number_of_constraint_lists_is_refused(pipe):
     with pytest.raises(ConfigError, match="got 1 constraint lists for 2 prompts"):
         pipe.generate_batch(["a", "b"], steps=STEPS, constraints=[None])
+
+
+def test_the_overlap_fade_moves_the_new_frames_with_the_known_ones():
+    # the window's first 4 frames are known (0); the network predicts 1 everywhere: imputation alone would jump
+    # 0 -> 1 at the seam, the fade starts the new frames at the known value and reaches the prediction in 10 frames
+    known = torch.zeros(2, 20, FRAME_DIM)
+    mask = torch.zeros(2, 20, 1, dtype=torch.bool)
+    mask[0, :4] = True  # row 1: a first window, nothing known
+    x0 = torch.ones(2, 20, FRAME_DIM)
+    out = OverlapFade(known, mask, taper=10)(x0, x0, 0)
+    expected = torch.ones(20)
+    expected[:4] = 0
+    expected[4:14] = torch.arange(1, 11) / 11  # the correction -1 weighted 10/11, 9/11, ..., 1/11
+    torch.testing.assert_close(out[0], expected[:, None].expand(20, FRAME_DIM))
+    assert torch.equal(out[1], x0[1])
+    # in a batch with constrained windows, an unconstrained row gets the same correction
+    fade = OverlapFade(known, mask, taper=10)
+    torch.testing.assert_close(BatchCorrection([None, None], [20, 20], fade)(x0, x0, 0), out)

@@ -22,6 +22,7 @@ def oracle(model_dir):
     frames taken over from earlier windows keep theirs.
     """
     pipe = motioncraft.load(model_dir, device="cpu")
+    pipe.seam_fade = 0  # the fade blends the previous window's numbers into a new window's first frames
     model = pipe.model
 
     def encode_text(captions):

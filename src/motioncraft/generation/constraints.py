@@ -52,8 +52,8 @@ _AGREE_JOINT = 0.01
 _GUIDE_ITERS, _GUIDE_FINAL_ITERS, _GUIDE_LR, _GUIDE_SIGMA = 8, 40, 0.05, 2.0
 #: a path's first leg gives the first window's heading once it is this long (m)
 _LEG = 0.2
-#: an imputed value's correction fades out over this many free frames either side
-_TAPER = 10
+#: an imputed value's correction fades out over this many free frames either side (also each window's overlap)
+_TAPER = SEAM_FADE = 10
 #: a heading correction tapers to 0 over this many frames either side
 _HEADING_TAPER = 8
 
@@ -531,28 +531,10 @@ class WindowConstraint:
             out[:n] = self._project(out[:n])
         return out
 
-    # imputed values: carry their correction (known - predicted) into the free frames nearby, fading out, so that
-    # the frames next to a keyframe move with it instead of leaving a jump at the seam
+    # imputed values: carry their correction (known - predicted) into the free frames nearby (fade_residual)
     def _taper(self, x0: Tensor) -> Tensor:
         n = x0.shape[0]
-        mask = self.mask[:n]
-        residual = torch.where(mask, self.known[:n].to(x0.dtype) - x0, torch.zeros_like(x0))
-        frames = torch.arange(n, device=x0.device)
-        keyed = (mask & ~mask.all(0)).any(-1)  # values known on every frame (a body shape) key no frame
-        big = n + _TAPER + 1
-        # nearest keyed frame on either side of every frame
-        left = torch.where(keyed, frames, torch.full_like(frames, -big)).cummax(0).values
-        right = torch.where(keyed, frames, torch.full_like(frames, 2 * big)).flip(0).cummin(0).values.flip(0)
-        weights = []
-        for side in (left, right):
-            distance = (frames - side).abs()
-            weight = (1.0 - distance.to(x0.dtype) / (_TAPER + 1)).clamp_min(0.0)
-            weights.append(weight * ((side >= 0) & (side < n) & ~keyed))
-        total = (weights[0] + weights[1]).clamp_min(1.0)  # between two close keyed frames: a blend of both
-        out = torch.zeros_like(x0)
-        for side, weight in zip((left, right), weights, strict=True):
-            out += (weight / total)[:, None] * residual[side.clamp(0, n - 1)]
-        return out * self.free[:n]
+        return fade_residual(x0, self.known[:n], self.mask[:n]) * self.free[:n]
 
     # ground-plane positions: spread each segment's missing displacement over its free steps
     def _project(self, x: Tensor) -> Tensor:
@@ -658,17 +640,73 @@ class WindowConstraint:
         return out
 
 
-class BatchCorrection:
-    """The sampler's :class:`~motioncraft.diffusion.sampling.Correction` for a batch of windows (None: no constraint)."""
+def fade_residual(x0: Tensor, known: Tensor, mask: Tensor, taper: int = _TAPER) -> Tensor:
+    """The correction ``known - x0`` of the imputed values of one window ``(L, 322)``, carried into the frames
+    nearby with a weight falling linearly to 0 over ``taper`` frames either side (add it where values are free).
 
-    def __init__(self, rows: Sequence[WindowConstraint | None], lengths: Sequence[int]):
-        self.rows, self.lengths = list(rows), list(lengths)
+    Imputation alone leaves a jump where the fixed frames end: the network's frames next to them continue its own
+    prediction of the fixed ones, not their values. Fading the difference in moves them with the fixed frames.
+    Values known on every frame (a body shape) key no frame.
+    """
+    n = x0.shape[0]
+    residual = torch.where(mask, known.to(x0.dtype) - x0, torch.zeros_like(x0))
+    frames = torch.arange(n, device=x0.device)
+    keyed = (mask & ~mask.all(0)).any(-1)
+    big = n + taper + 1
+    # nearest keyed frame on either side of every frame
+    left = torch.where(keyed, frames, torch.full_like(frames, -big)).cummax(0).values
+    right = torch.where(keyed, frames, torch.full_like(frames, 2 * big)).flip(0).cummin(0).values.flip(0)
+    weights = []
+    for side in (left, right):
+        distance = (frames - side).abs()
+        weight = (1.0 - distance.to(x0.dtype) / (taper + 1)).clamp_min(0.0)
+        weights.append(weight * ((side >= 0) & (side < n) & ~keyed))
+    total = (weights[0] + weights[1]).clamp_min(1.0)  # between two close keyed frames: a blend of both
+    out = torch.zeros_like(x0)
+    for side, weight in zip((left, right), weights, strict=True):
+        out += (weight / total)[:, None] * residual[side.clamp(0, n - 1)]
+    return out
+
+
+class OverlapFade:
+    """The sampler's :class:`~motioncraft.diffusion.sampling.Correction` for windows whose only constraint is the
+    overlap with the previous window: the overlap imputed in every ``x_0`` prediction and its correction faded
+    into the new frames (:func:`fade_residual`), so a seam is as smooth as the constrained windows' seams."""
+
+    def __init__(self, known: Tensor, mask: Tensor, taper: int = _TAPER):
+        self.known, self.mask, self.taper = known, mask.expand(known.shape), taper
+
+    def __call__(self, x_t: Tensor, x0: Tensor, index: int) -> Tensor:
+        out = x0.clone()
+        for row in range(x0.shape[0]):
+            out[row] = self.row(x0[row], row)
+        return out
+
+    def row(self, x0: Tensor, row: int) -> Tensor:
+        """Row ``row``'s ``x_0`` ``(L, 322)`` corrected."""
+        mask = self.mask[row]
+        if not bool(mask.any()):
+            return x0
+        fade = fade_residual(x0.float(), self.known[row], mask, self.taper)
+        return torch.where(mask, self.known[row].to(x0.dtype), x0 + (fade * ~mask).to(x0.dtype))
+
+
+class BatchCorrection:
+    """The sampler's :class:`~motioncraft.diffusion.sampling.Correction` for a batch of windows (None: no constraint;
+    such a row gets ``overlap``'s correction when given)."""
+
+    def __init__(
+        self, rows: Sequence[WindowConstraint | None], lengths: Sequence[int], overlap: OverlapFade | None = None
+    ):
+        self.rows, self.lengths, self.overlap = list(rows), list(lengths), overlap
 
     def __call__(self, x_t: Tensor, x0: Tensor, index: int) -> Tensor:
         out = x0.clone()
         for row, (c, n) in enumerate(zip(self.rows, self.lengths, strict=True)):
             if c is not None and c.active:
                 out[row] = c.correct(x0[row].float(), row, n, index).to(x0.dtype)
+            elif c is None and self.overlap is not None:  # an unconstrained row: its overlap only
+                out[row] = self.overlap.row(x0[row], row)
         return out
 
 

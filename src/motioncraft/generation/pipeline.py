@@ -47,9 +47,11 @@ from motioncraft.diffusion.sampling import Denoiser, PinnedDenoiser, Sampler
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.conditions import AudioInput, Condition, load_condition
 from motioncraft.generation.constraints import (
+    SEAM_FADE,
     BatchCorrection,
     Constraint,
     ConstraintPlan,
+    OverlapFade,
     WindowConstraint,
     compile_constraints,
     suggested_frames,
@@ -83,6 +85,7 @@ class MotionCraft:
         sampling: tuple[str, int] | None = None,
         sampler_options: Mapping[str, Any] | None = None,
         text_guidance_baked: bool = False,
+        seam_fade: int = SEAM_FADE,
     ):
         from motioncraft.models.controlled import ControlledModel
 
@@ -104,6 +107,8 @@ class MotionCraft:
         #: a distilled backbone learnt the teacher's guided text prediction: its text weight defaults to 1 (no null
         #: pass) instead of the ``1 + 6.5·t/T`` schedule
         self.text_guidance_baked = bool(text_guidance_baked)
+        #: frames over which each window's overlap correction fades into its new frames (0: imputation alone)
+        self.seam_fade = int(seam_fade)
 
     # -- construction ------------------------------------------------------------------
     @classmethod
@@ -563,7 +568,13 @@ class MotionCraft:
                 scales=scales,
                 autocast=autocast,
                 progress=step_progress,
-                correct=BatchCorrection(rows, lengths) if any(rows) else None,
+                correct=(
+                    BatchCorrection(
+                        rows, lengths, OverlapFade(known, known_mask, self.seam_fade) if self.seam_fade else None
+                    )
+                    if any(rows)
+                    else None
+                ),
             )
             for row, (i, w) in enumerate(zip(active, wins, strict=True)):
                 window_constraint = rows[row]
@@ -644,6 +655,8 @@ class MotionCraft:
         frame_mask, known, known_mask, anchors = inputs
         denoiser = self._denoiser(captions, frame_mask, conds, guidance, guidance_form, scales)
         inpaint = (known, known_mask) if bool(known_mask.any()) else None
+        if inpaint is not None and correct is None and self.seam_fade:
+            correct = OverlapFade(known, known_mask, self.seam_fade)
         with autocast():
             x = drive.sample(
                 denoiser,
