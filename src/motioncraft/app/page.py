@@ -107,16 +107,7 @@ def build_page(
                         maximum=studio.max_seconds,
                         elem_id="mc-seconds",
                     )
-                    with gr.Row():
-                        seed = gr.Number(label="Seed", value=0, precision=0, elem_id="mc-seed")
-                        steps = gr.Slider(
-                            1,
-                            studio.max_steps,
-                            value=min(default_steps, studio.max_steps),
-                            step=1,
-                            label="Sampling steps",
-                            elem_id="mc-steps",
-                        )
+                    seed, steps = _seed_and_steps(gr, studio, default_steps, "Sampling steps", "mc")
                     # text boxes, not numbers: blank must mean "the model's default" (a number box sends 0)
                     guidance = [
                         gr.Textbox(
@@ -209,6 +200,21 @@ def build_page(
     return page
 
 
+def _seed_and_steps(gr: Any, studio: Studio, default_steps: int, label: str, prefix: str) -> tuple[Any, Any]:
+    """A row of the seed box and the steps slider (``#{prefix}-seed``, ``#{prefix}-steps``)."""
+    with gr.Row():
+        seed = gr.Number(label="Seed", value=0, precision=0, elem_id=f"{prefix}-seed")
+        steps = gr.Slider(
+            1,
+            studio.max_steps,
+            value=min(default_steps, studio.max_steps),
+            step=1,
+            label=label,
+            elem_id=f"{prefix}-steps",
+        )
+    return seed, steps
+
+
 def _live_tab(gr: Any, studio: Studio, modality: str, default_steps: int) -> None:
     """The Live tab: the microphone streams 1 s chunks; each chunk's motion replaces the 3D view, which plays
     from the newest second (``api_name="live"``; ``/live_end`` when recording stops)."""
@@ -223,16 +229,7 @@ def _live_tab(gr: Any, studio: Studio, modality: str, default_steps: int) -> Non
                     label="Microphone", sources=["microphone"], type="numpy", streaming=True, elem_id="mc-live-mic"
                 )
                 text = gr.Textbox(label="Prompt held for the stream (optional)", elem_id="mc-live-prompt")
-                with gr.Row():
-                    seed = gr.Number(label="Seed", value=0, precision=0, elem_id="mc-live-seed")
-                    steps = gr.Slider(
-                        1,
-                        studio.max_steps,
-                        value=min(default_steps, studio.max_steps),
-                        step=1,
-                        label="Sampling steps per window",
-                        elem_id="mc-live-steps",
-                    )
+                seed, steps = _seed_and_steps(gr, studio, default_steps, "Sampling steps per window", "mc-live")
             with gr.Column(scale=2):
                 status = gr.Markdown("Press record to start.", elem_id="mc-live-status")
                 view = gr.HTML(label="3D view", elem_id="mc-live-view")
