@@ -11,6 +11,7 @@ model:
     text_guidance: null      # the generation schedule w(t) = 1 + 6.5 t/T is distilled in
     ema_decay: 0.95
     velocity_loss_weight: 0.0 # measured at 1: no change in jitter or FID (benchmarks/RESULTS.md)
+    fresh_noise: 0.5          # recorded for the sampler: 1 (Song et al.) measured FID outside the teacher's interval
     cond_dropout: 0.1
     lr: 1.0e-4
     min_lr: 1.0e-5

@@ -64,7 +64,9 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
             where they were (benchmarks/RESULTS.md, "Distilled backbone").
         lr, min_lr, weight_decay, warmup_steps: Adam with linear warm-up and cosine decay, as stage 1.
         fresh_noise: the share of fresh noise in each re-noising the student records for its sampler
-            (:class:`~motioncraft.diffusion.consistency.ConsistencySampler`); it does not change training.
+            (:class:`~motioncraft.diffusion.consistency.ConsistencySampler`); it does not change training. 0.5:
+            the measured setting inside the teacher's R-Precision and FID interval with the least jitter
+            (benchmarks/RESULTS.md, "Distilled backbone").
     """
 
     data_mean: Tensor
@@ -84,7 +86,7 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
         min_lr: float = 1e-5,
         weight_decay: float = 0.0,
         warmup_steps: int = 0,
-        fresh_noise: float = 1.0,
+        fresh_noise: float = 0.5,
     ):
         super().__init__()
         if not 0.0 <= fresh_noise <= 1.0:
