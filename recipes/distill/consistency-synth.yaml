@@ -11,7 +11,8 @@ model:
     text_guidance: null      # the generation schedule w(t) = 1 + 6.5 t/T is distilled in
     ema_decay: 0.95
     velocity_loss_weight: 0.0 # measured at 1: no change in jitter or FID (benchmarks/RESULTS.md)
-    fresh_noise: 0.5          # recorded for the sampler: 1 (Song et al.) measured FID outside the teacher's interval
+    fresh_noise: 1.0          # the sampler the student records: Song et al.'s fresh noise ...
+    ends_at_zero: true        # ... with the last step at t = 0 (980, 660, 320, 0): a third of the jitter (RESULTS.md)
     cond_dropout: 0.1
     lr: 1.0e-4
     min_lr: 1.0e-5

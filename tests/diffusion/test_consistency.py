@@ -134,3 +134,16 @@ def test_a_distilled_bundle_may_record_its_fresh_noise():
     assert isinstance(sampler, ConsistencySampler) and sampler.fresh_noise == 0.3
     with pytest.raises(ConfigError, match="the ddim sampler has no option fresh_noise"):
         make_sampler("ddim", GaussianDiffusion(), 4, fresh_noise=0.3)
+
+
+def test_steps_that_end_at_zero_span_the_whole_grid():
+    assert consistency_timesteps(1000, 4, ends_at_zero=True) == [0, 320, 660, 980]
+    assert consistency_timesteps(1000, 2, ends_at_zero=True) == [0, 980]
+    assert consistency_timesteps(1000, 1, ends_at_zero=True) == [980]  # one step: the noisiest point only
+    assert consistency_timesteps(1000, 50, ends_at_zero=True) == consistency_grid(1000)
+    f = GaussianConsistency(GaussianDiffusion(), mean=0.0, std=1.0)
+    ConsistencySampler(GaussianDiffusion(), 4, ends_at_zero=True).sample(f, (4, 1), generator=0)
+    assert f.timesteps == [980, 660, 320, 0]
+    record = {"distilled": {"sampler": "consistency", "steps": 4, "fresh_noise": 0.5, "ends_at_zero": True}}
+    assert sampler_options(record) == {"fresh_noise": 0.5, "ends_at_zero": True}
+    assert make_sampler("consistency", GaussianDiffusion(), 4, **sampler_options(record)).schedule.num_steps == 4

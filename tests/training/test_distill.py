@@ -116,6 +116,7 @@ def test_the_exported_student_records_its_sampler_and_its_teacher(distilled, tea
         "sampler": "consistency",
         "steps": 3,
         "fresh_noise": 0.4,
+        "ends_at_zero": True,
         "grid": 50,
         "text_guidance": "1 + 6.5 t/T",
         "teacher": {"path": str(teacher), "backbone_id": teacher_id},
@@ -129,8 +130,13 @@ def test_generation_defaults_to_the_students_sampler_with_one_pass_per_step(dist
     _, _, bundle = distilled
     mc = MotionCraft.load(bundle, device="cpu")
     assert mc.sampling == ("consistency", 3) and mc.text_guidance_baked
-    assert mc.sampler_options == {"fresh_noise": 0.4}
-    assert mc._sampler("consistency", 3).fresh_noise == 0.4  # the recorded option reaches the sampler
+    assert mc.sampler_options == {"fresh_noise": 0.4, "ends_at_zero": True}
+    sampler = mc._sampler("consistency", 3)  # the recorded options reach the sampler
+    assert sampler.fresh_noise == 0.4 and sampler.schedule.model_timesteps(torch.tensor([0, 1, 2])).tolist() == [
+        0,
+        480,
+        980,
+    ]
     assert mc.resolve_sampling(None, None) == ("consistency", 3)
     assert mc.resolve_sampling(None, 2) == ("consistency", 2)
     assert mc.resolve_sampling("ddim", None) == ("ddim", 50)

@@ -140,7 +140,9 @@ class Studio:
 
         modality = self.live_modality
         if modality is None:
-            raise ConfigError("live motion needs exactly one loaded branch whose plugin can stream (e.g. speech)")
+            raise ConfigError(
+                "live motion needs exactly one loaded branch whose plugin can stream (its spec names a streamer)"
+            )
         if steps is not None and not 1 <= int(steps) <= self.max_steps:
             raise ConfigError(f"steps must be between 1 and {self.max_steps} on this server, got {steps}")
         return LiveSession(

@@ -3,8 +3,9 @@
 The page (Gradio, the ``app`` extra) takes a prompt or a prompt timeline, audio for each loaded branch
 (upload or microphone), seconds, seed, steps, guidance and branch scales, and shows the motion as an
 interactive 3D view (orbit, play/pause, scrub), the MP4 with sound, and npz / BVH / glTF / motion.json
-downloads. With a speech branch a Live tab follows the microphone: each second of voice moves the 3D view. Requests queue on one worker sharing the model. Everything the page loads is served by this
-process: it works with no network. Uploads and results live in the app's own temporary folder
+downloads. With a branch whose plugin can stream (speech), a Live tab follows the microphone: each second of
+voice moves the 3D view. Requests queue on one worker sharing the model. Everything the page loads is served
+by this process: it works with no network. Uploads and results live in the app's own temporary folder
 (``--workdir``), removed at exit unless given.
 """
 

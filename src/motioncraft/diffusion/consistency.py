@@ -37,22 +37,30 @@ def consistency_grid(num_steps: int, points: int = CONSISTENCY_GRID) -> list[int
     return space_timesteps(num_steps, min(points, num_steps), "leading")
 
 
-def consistency_timesteps(num_steps: int, steps: int, points: int = CONSISTENCY_GRID) -> list[int]:
-    """``steps`` timesteps of :func:`consistency_grid`, from its noisiest point, evenly spaced in grid index."""
+def consistency_timesteps(
+    num_steps: int, steps: int, points: int = CONSISTENCY_GRID, *, ends_at_zero: bool = False
+) -> list[int]:
+    """``steps`` timesteps of :func:`consistency_grid`, from its noisiest point, evenly spaced in grid index;
+    ``ends_at_zero``: the last one is the grid's first point, 0 (e.g. 980, 660, 320, 0)."""
     grid = consistency_grid(num_steps, points)
     if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= len(grid):
         raise ConfigError(f"consistency sampling takes 1 to {len(grid)} steps (its grid's points), got {steps!r}")
     last = len(grid) - 1
+    if ends_at_zero and steps > 1:
+        return sorted(grid[round(last - j * last / (steps - 1))] for j in range(steps))
     return sorted(grid[last - (j * len(grid)) // steps] for j in range(steps))
 
 
 class ConsistencySampler(Sampler):
     """``num_steps`` steps of multistep consistency sampling (module docstring); ``num_steps=1`` is one call."""
 
-    def __init__(self, diffusion: GaussianDiffusion, num_steps: int = 4, fresh_noise: float = 1.0) -> None:
+    def __init__(
+        self, diffusion: GaussianDiffusion, num_steps: int = 4, fresh_noise: float = 1.0, ends_at_zero: bool = False
+    ) -> None:
         if not 0.0 <= fresh_noise <= 1.0:
             raise ConfigError(f"consistency sampling's fresh_noise is a fraction in [0, 1], got {fresh_noise!r}")
-        self.schedule = diffusion.respace(consistency_timesteps(diffusion.num_steps, num_steps))
+        timesteps = consistency_timesteps(diffusion.num_steps, num_steps, ends_at_zero=bool(ends_at_zero))
+        self.schedule = diffusion.respace(timesteps)
         self.fresh_noise = float(fresh_noise)
 
     def step(self, x_t: Tensor, x0: Tensor, index: int, generator: torch.Generator | None) -> Tensor:

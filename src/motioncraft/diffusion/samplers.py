@@ -53,11 +53,15 @@ def sampling_defaults(bundle_config: Mapping[str, object] | None) -> tuple[str, 
 
 
 def sampler_options(bundle_config: Mapping[str, object] | None) -> dict[str, Any]:
-    """Keyword options of a distilled bundle's own sampler: its consistency ``fresh_noise``, when recorded."""
+    """Keyword options of a distilled bundle's own sampler: its consistency ``fresh_noise`` and
+    ``ends_at_zero``, where recorded (a value this version cannot use is left out)."""
     distilled = (bundle_config or {}).get("distilled")
     if not isinstance(distilled, Mapping) or sampling_defaults(bundle_config)[0] != "consistency":
         return {}
+    options: dict[str, Any] = {}
     gamma = distilled.get("fresh_noise")
-    if isinstance(gamma, bool) or not isinstance(gamma, int | float) or not 0.0 <= gamma <= 1.0:
-        return {}
-    return {"fresh_noise": float(gamma)}
+    if not isinstance(gamma, bool) and isinstance(gamma, int | float) and 0.0 <= gamma <= 1.0:
+        options["fresh_noise"] = float(gamma)
+    if isinstance(distilled.get("ends_at_zero"), bool):
+        options["ends_at_zero"] = distilled["ends_at_zero"]
+    return options

@@ -63,10 +63,10 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
             its target (stage 1's ``L_vel``); off by default: at weight 1 it left the student's jitter and FID
             where they were (benchmarks/RESULTS.md, "Distilled backbone").
         lr, min_lr, weight_decay, warmup_steps: Adam with linear warm-up and cosine decay, as stage 1.
-        fresh_noise: the share of fresh noise in each re-noising the student records for its sampler
-            (:class:`~motioncraft.diffusion.consistency.ConsistencySampler`); it does not change training. 0.5:
-            the measured setting inside the teacher's R-Precision and FID interval with the least jitter
-            (benchmarks/RESULTS.md, "Distilled backbone").
+        fresh_noise, ends_at_zero: the consistency sampler's options the student records
+            (:class:`~motioncraft.diffusion.consistency.ConsistencySampler`; they do not change training). The
+            defaults, Song et al.'s fresh noise with the last step at t = 0, measured a third of the jitter of
+            the grid's own last point (benchmarks/RESULTS.md, "Distilled backbone").
     """
 
     data_mean: Tensor
@@ -86,7 +86,8 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
         min_lr: float = 1e-5,
         weight_decay: float = 0.0,
         warmup_steps: int = 0,
-        fresh_noise: float = 0.5,
+        fresh_noise: float = 1.0,
+        ends_at_zero: bool = True,
     ):
         super().__init__()
         if not 0.0 <= fresh_noise <= 1.0:
@@ -221,6 +222,7 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
                 "sampler": "consistency",
                 "steps": int(self.hparams.steps),
                 "fresh_noise": float(self.hparams.fresh_noise),
+                "ends_at_zero": bool(self.hparams.ends_at_zero),
                 "grid": int(self.grid.numel()),
                 "text_guidance": "1 + 6.5 t/T" if w is None else float(w),
                 "teacher": {"path": str(self.hparams.teacher), "backbone_id": self.teacher_backbone_id},
