@@ -11,7 +11,7 @@ chunk's work is done and takes the measured compute time, so the latency (chunk 
 includes any backlog; the same is computed with each chunk's CPU time (``time.process_time``) as its work,
 what one unshared core would take (the machine may be shared). Prints:
 
-* latency p50/p95/max over the chunks after the first window, and the startup latency;
+* latency p50/p95/max over the chunks after the first window, how many took over 1 s, and the startup latency;
 * throughput (audio seconds per compute second, × real time) and the most frames the motion lagged the audio;
 * RSS before the first chunk, after the first 10 (warm), in the middle and at the end;
 * seam vs interior jerk: the body joints' |v[f] - v[f-1]| of tests/generation/test_long.py at each chunk's
@@ -152,6 +152,7 @@ def run_stream(pipe, args, seconds: float, *, steps: int, lookahead: str, keep: 
         "latency_p50_s": round(float(np.percentile(lat, 50)), 3),
         "latency_p95_s": round(float(np.percentile(lat, 95)), 3),
         "latency_max_s": round(float(lat.max()), 3),
+        "chunks_over_1s": int((lat > 1.0).sum()),
         "throughput_x_realtime": round(seconds / compute_total, 2),
         "cpu_time": {
             "latency_p50_s": round(float(np.percentile(cpu_lat, 50)), 3),
