@@ -156,7 +156,10 @@ def main() -> None:
                 f"  option: {args.steps // 2} steps instead of {args.steps}",
                 timed(lambda: sample(args.steps // 2), args.repeats)[0],
             ),
-            (f"  option: {args.steps // 5} steps", timed(lambda: sample(max(1, args.steps // 5)), args.repeats)[0]),
+            (
+                f"  option: {max(1, args.steps // 5)} steps",
+                timed(lambda: sample(max(1, args.steps // 5)), args.repeats)[0],
+            ),
         ]
         try:
             bf16 = timed(
