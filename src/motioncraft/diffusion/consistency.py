@@ -7,16 +7,17 @@ f(x_τ, τ)``, then re-noise it to the next, smaller timestep with fresh noise, 
 guidance, inpainting and constraint corrections of :class:`~motioncraft.diffusion.sampling.Sampler` apply
 unchanged.
 
-Fresh noise at every re-noising is what makes consistency samples shake: each step's prediction starts from
-new noise, so consecutive frames of the last prediction carry independent errors. ``fresh_noise`` (γ) mixes
-the noise the current step implies, ``ε̂ = (x_τ - √ᾱ_τ x̂_0) / √(1 - ᾱ_τ)``, back in: the re-noising uses
-``√(1 - γ²) ε̂ + γ ε``. ``γ = 1`` is Algorithm 1; ``γ = 0`` is a deterministic DDIM step on the same grid; in
-between trades the consistency model's error correction (fresh noise) against smoothness (the carried noise).
+``fresh_noise`` (γ) mixes the noise the current step implies, ``ε̂ = (x_τ - √ᾱ_τ x̂_0) / √(1 - ᾱ_τ)``, into
+the re-noising: it uses ``√(1 - γ²) ε̂ + γ ε``. ``γ = 1`` is Algorithm 1; ``γ = 0`` is a deterministic DDIM step
+on the same timesteps.
 
 The timesteps are points of the grid the distillation trained on (:func:`consistency_grid`, the teacher's
 DDIM-50 "leading" grid ``0, 20, …, 980``): a consistency model is only trained there. ``k`` steps start at
 the noisiest grid point and are evenly spaced in grid index, e.g. 980, 740, 480, 240 for ``k = 4`` (LCM's
-999, 759, 499, 259 on its own grid).
+999, 759, 499, 259 on its own grid). With ``ends_at_zero`` they span the whole grid down to its first point
+(980, 660, 320, 0): the sample is then a prediction from almost clean input rather than from t = 240, which
+carries the model's error at that noise level into every frame (benchmarks/RESULTS.md, "A smooth student":
+a third of the root jitter).
 """
 
 from __future__ import annotations

@@ -101,7 +101,7 @@ class MotionCraft:
         self.registry = registry
         #: ``(sampler, steps)`` when a call names neither: DDIM-50, or what a distilled model records
         self.sampling = sampling or (DEFAULT_SAMPLER, DEFAULT_STEPS)
-        #: keyword options of that default sampler (a distilled model's consistency ``fresh_noise``), used
+        #: keyword options of that default sampler (a distilled model's consistency options), used
         #: whenever a call samples with it
         self.sampler_options = dict(sampler_options or {})
         #: a distilled backbone learnt the teacher's guided text prediction: its text weight defaults to 1 (no null
