@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 
 from motioncraft.errors import ConfigError, InputFileError
+from motioncraft.generation.streaming import PCM_SCALES
+from motioncraft.motion.layout import FPS
 
 __all__ = ["LiveSession", "LiveUpdate", "mono"]
-
-_INT_SCALES = {np.dtype(np.int16): 32768.0, np.dtype(np.int32): 2147483648.0}
 
 
 @dataclass(frozen=True)
@@ -36,22 +36,22 @@ class LiveUpdate:
 
     def status(self) -> str:
         """One line for the page: audio received, motion out, the last chunk's latency."""
-        line = f"{self.seconds_in:.1f} s of audio in, {self.frames_out / 30:.1f} s of motion out"
+        line = f"{self.seconds_in:.1f} s of audio in, {self.frames_out / FPS:.1f} s of motion out"
         return line + (f"; last chunk {self.latency:.2f} s after its audio" if self.latency is not None else "")
 
 
-def mono(samples: Any, channels_last: bool = True) -> np.ndarray:
+def mono(samples: Any) -> np.ndarray:
     """``samples`` as 1-D float32 in [-1, 1]: int16/int32 PCM scaled, ``(n, channels)`` (a browser's layout)
-    averaged over channels (``channels_last=False``: ``(channels, n)``)."""
+    averaged over channels."""
     array = np.asarray(samples)
-    if array.dtype in _INT_SCALES:
-        array = array.astype(np.float32) / _INT_SCALES[array.dtype]
+    if array.dtype in PCM_SCALES:
+        array = array.astype(np.float32) / PCM_SCALES[array.dtype]
     elif array.dtype.kind != "f":
         raise InputFileError(
             f"has samples of type {array.dtype}; expected float or int16/int32 PCM", path="<microphone>"
         )
     if array.ndim == 2:
-        array = array.mean(axis=1 if channels_last else 0)
+        array = array.mean(axis=1)
     elif array.ndim != 1:
         raise InputFileError(f"must be 1-D or (samples, channels), got shape {array.shape}", path="<microphone>")
     return np.ascontiguousarray(array, dtype=np.float32)
@@ -92,7 +92,7 @@ class LiveSession:
             lookahead="pad",
         )
         self.sample_rate = int(sample_rate)
-        self.max_frames = max(1, round(view_seconds * 30))
+        self.max_frames = max(1, round(view_seconds * FPS))
         self._recent: deque[Any] = deque()  # motion chunks, the newest last, at most max_frames frames in all
         self._recent_frames = 0
         self._received = 0

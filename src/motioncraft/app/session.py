@@ -117,17 +117,9 @@ class Studio:
     @property
     def live_modality(self) -> str | None:
         """The loaded branch a microphone can drive live (the one whose plugin can stream), or None."""
-        from motioncraft.errors import PluginError
-        from motioncraft.plugins.registry import Registry
+        from motioncraft.generation.streaming import streamable_branches
 
-        registry = getattr(self.pipeline, "registry", None) or Registry.discover()
-        names = []
-        for name in self.modalities:
-            try:
-                if registry.get(name).streamer_ref:
-                    names.append(name)
-            except PluginError:
-                continue
+        names = streamable_branches(self.pipeline)
         return names[0] if len(names) == 1 else None
 
     def open_live(

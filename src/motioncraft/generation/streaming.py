@@ -46,7 +46,8 @@ if TYPE_CHECKING:  # pragma: no cover
 LOOKAHEAD_MODES = ("wait", "pad")
 #: how long the first window is: ``hop`` frames (then windows reach back to ``W``) or a full window of ``W``
 FIRST_MODES = ("hop", "window")
-_INT_SCALES = {np.dtype(np.int16): 32768.0, np.dtype(np.int32): 2147483648.0}
+#: full scale of integer PCM sample types (int16/int32 samples are divided by it)
+PCM_SCALES = {np.dtype(np.int16): 32768.0, np.dtype(np.int32): 2147483648.0}
 #: sampling steps per window of a live stream on a model without its own few-step default (generate's DDIM-50 is
 #: too slow to keep up with a voice on a CPU; benchmarks/RESULTS.md, "Streaming")
 STREAM_STEPS = 10
@@ -184,8 +185,8 @@ class MotionStream:
             raise InputFileError(
                 f"must be mono, a 1-D array of samples, got shape {array.shape} (downmix stereo first)", path=where
             )
-        if array.dtype in _INT_SCALES:
-            return (array.astype(np.float32) / _INT_SCALES[array.dtype]).astype(np.float32)
+        if array.dtype in PCM_SCALES:
+            return (array.astype(np.float32) / PCM_SCALES[array.dtype]).astype(np.float32)
         if array.dtype.kind != "f":
             raise InputFileError(f"has samples of type {array.dtype}; expected float or int16/int32 PCM", path=where)
         array = array.astype(np.float32, copy=False)
@@ -309,9 +310,24 @@ def _discover() -> Any:
     return Registry.discover()
 
 
+def streamable_branches(pipeline: MotionCraft, registry: Any = None) -> list[str]:
+    """The loaded branches whose plugin names a streamer (a plugin that fails to load is left out)."""
+    from motioncraft.errors import PluginError
+
+    registry = registry or pipeline.registry or _discover()
+    names = []
+    for name in pipeline.branches:
+        try:
+            if registry.get(name).streamer_ref:
+                names.append(name)
+        except PluginError:
+            continue
+    return names
+
+
 def _streamable_branch(pipeline: MotionCraft, registry: Any) -> str:
     """The one loaded branch whose plugin names a streamer (``modality=None``)."""
-    names = [name for name in pipeline.branches if registry.get(name).streamer_ref]
+    names = streamable_branches(pipeline, registry)
     if len(names) == 1:
         return names[0]
     if not names:
