@@ -42,6 +42,7 @@ WALK_CAPTION = "walks forward"
 EXAMPLE_KEYS = (
     "root_travel",
     "root_step",
+    "root_bob",
     "root_jitter",
     "body_angular_speed",
     "joint_jerk",

@@ -19,6 +19,7 @@ model:
     canonical_windows: true
     root_encoding: velocity
     velocity_loss_weight: 1.0
+    velocity_loss_weights: {}   # every value weighs 1, as this row was measured (the default weighs trans 10x)
     velocity_loss_max_t: null   # ungated, as this row was measured (the default limits L_vel to t < 500)
     loss_weights: {trans: 10.0}
 data:

@@ -48,3 +48,28 @@ def test_changed_values_are_measured_and_the_rest_kept(tmp_path):
 def test_identity_representation_returns_the_dataset_statistics(tmp_path):
     store = _walkers(tmp_path / "d", n=2)
     assert representation_stats([store], MotionRepresentation(), store.stats) is store.stats
+
+
+def test_zero_mean_steps_centre_the_steps_on_standing_still(tmp_path):
+    store = _walkers(tmp_path / "d")
+    rep = MotionRepresentation(canonical=True, root="velocity")
+    plain = representation_stats([store], rep, store.stats, window=60)
+    zero = representation_stats([store], rep, store.stats, window=60, zero_mean_steps=True)
+    # the forward step's mean moves to 0 and its scale becomes the root mean square sqrt(var + mean^2)
+    assert zero.mean[311] == 0.0 and plain.mean[311] > 0.02
+    rms = np.sqrt(plain.var[311] + plain.mean[311] ** 2)
+    assert abs(zero.std[311] - rms) < 1e-6 and zero.std[311] > plain.std[311]
+    # the sideways step stays at its floor; height, orientation and every other value are untouched
+    assert zero.mean[309] == 0.0 and zero.std[309] == np.float32(STEP_STD_FLOOR)
+    keep = np.setdiff1d(np.arange(322), [309, 311])
+    np.testing.assert_array_equal(zero.mean[keep], plain.mean[keep])
+    np.testing.assert_array_equal(zero.std[keep], plain.std[keep])
+
+
+def test_zero_mean_steps_leave_an_absolute_root_alone(tmp_path):
+    store = _walkers(tmp_path / "d", n=2)
+    rep = MotionRepresentation(canonical=True, root="absolute")
+    plain = representation_stats([store], rep, store.stats, window=60)
+    zero = representation_stats([store], rep, store.stats, window=60, zero_mean_steps=True)
+    np.testing.assert_array_equal(zero.mean, plain.mean)
+    np.testing.assert_array_equal(zero.std, plain.std)

@@ -107,3 +107,29 @@ def test_text_condition_helpers():
         TextCondition(tokens, mask.float())
     with pytest.raises(ValueError):
         cond.where(torch.tensor([True]))
+
+
+def test_the_sentence_token_is_the_mean_of_the_valid_frozen_states(fake_backend):
+    enc = make(fake_backend, sentence_token=True, num_layers=0)  # no layers: each token is proj + norm of its state
+    captions = ["a person walks forward", None, "hi"]
+    states, mask = enc.frozen_features(captions)
+    cond = enc(captions)
+    assert cond.tokens.shape == (3, 7, 16) and cond.mask[:, 0].tolist() == [True, False, True]
+    torch.testing.assert_close(cond.mask[:, 1:], mask)
+    mean = (states * mask[..., None]).sum(1) / mask.sum(1, keepdim=True).clamp(min=1)
+    expected = enc.norm(enc.proj(mean))
+    torch.testing.assert_close(cond.tokens[[0, 2], 0], expected[[0, 2]])
+    assert bool((cond.tokens[1] == 0).all())  # a row without text stays empty
+    torch.testing.assert_close(cond.tokens[:, 1:], make(fake_backend, num_layers=0)(captions).tokens)
+
+
+def test_the_sentence_token_is_recorded_only_when_set(minilm):
+    plain = TextEncoder(minilm, width=32, num_heads=4, ff_dim=64, cache_size=0)
+    assert "sentence_token" not in plain.config()  # configs written before the option rebuild unchanged
+    enc = TextEncoder(minilm, width=32, num_heads=4, ff_dim=64, cache_size=0, sentence_token=True)
+    again = TextEncoder.from_config(enc.config(), cache_size=0)
+    assert again.sentence_token
+    again.load_state_dict(enc.state_dict())
+    enc.eval(), again.eval()
+    torch.testing.assert_close(again(["a man jumps"]).tokens, enc(["a man jumps"]).tokens)
+    assert enc(["a man jumps"]).tokens.shape[1] == plain(["a man jumps"]).tokens.shape[1] + 1

@@ -185,6 +185,10 @@ def test_defaults_are_the_measured_best_representation_and_loss():
     assert module.model.representation == MotionRepresentation(canonical=True, root="velocity")
     assert module.hparams.velocity_loss_weight == 1.0
     assert module.hparams.velocity_loss_max_t == 500  # "The velocity loss where the noise is low"
+    # "The root that bobbed": the root translation's frame differences weigh 10x, the rest 1
+    weights = module.velocity_weights
+    assert weights is not None and set(weights[309:312].tolist()) == {10.0} and weights.sum() == 319 + 30
+    assert tiny_module(velocity_loss_weights={}).velocity_weights is None
 
 
 def test_a_sequence_without_caption_trains_as_an_unconditional_row(monkeypatch):
@@ -276,3 +280,30 @@ def test_the_foot_contact_term_enters_the_loss_and_trains_the_network():
     assert grads and any(float(g.abs().sum()) > 0 for g in grads)
     with pytest.raises(ConfigError, match="foot_contact_loss_weight"):
         tiny_module(foot_contact_loss_weight=-1.0)
+
+
+@pytest.mark.parametrize("zero", [False, True])
+def test_zero_mean_steps_reach_the_model_statistics(tiny_dataset, tmp_path, zero):
+    from motioncraft.data.datamodule import MotionDataModule
+
+    from .conftest import quick_trainer
+
+    module = tiny_module(zero_mean_steps=zero)
+    data = MotionDataModule(str(tiny_dataset), task="t2m", batch_size=2, min_frames=8, max_frames=32)
+    quick_trainer(tmp_path, 1, []).fit(module, datamodule=data)
+    steps = module.model.mean[[309, 311]]
+    assert bool((steps == 0).all()) is zero
+    assert module.hparams.zero_mean_steps is zero
+
+
+def test_velocity_loss_weights_enter_the_velocity_term():
+    batch = clip_batch(num=2)
+    plain = tiny_module(velocity_loss_weight=1.0, velocity_loss_max_t=None, velocity_loss_weights={})
+    weighted = tiny_module(velocity_loss_weight=1.0, velocity_loss_max_t=None, velocity_loss_weights={"trans": 50.0})
+    weighted.load_state_dict(plain.state_dict())
+    a = plain.diffusion_loss(batch, torch.Generator().manual_seed(3))
+    b = weighted.diffusion_loss(batch, torch.Generator().manual_seed(3))
+    assert float(b["mse"]) == pytest.approx(float(a["mse"]))
+    assert float(b["vel"]) > float(a["vel"])
+    with pytest.raises(ConfigError, match="unknown loss weight name"):
+        tiny_module(velocity_loss_weights={"tail": 2.0})

@@ -31,11 +31,15 @@ def representation_stats(
     *,
     split: str = "train",
     window: int = 196,
+    zero_mean_steps: bool = False,
 ) -> Stats:
     """``base`` (the raw statistics of ``stores``) with the changed values measured under ``representation``.
 
     Each sequence of ``split`` (all splits when none is in ``split``) is cut into windows of ``window`` frames
     every ``window // 2`` (one window for shorter sequences), encoded, and accumulated over its present values.
+    ``zero_mean_steps`` centres the ground-plane root steps of ``root="velocity"`` on 0 instead of their mean
+    (their scale is then the root mean square): a normalised 0 is standing still, not the data's average
+    drift, so where the denoiser is unsure the body stays where it is.
     """
     import torch
 
@@ -64,7 +68,12 @@ def representation_stats(
     mean[changed], var[changed], count[changed] = measured.mean, measured.var, measured.count
     floors = np.where(np.isin(changed, STEP_DIMS), STEP_STD_FLOOR, base.std_floor or STD_FLOOR)
     seen = measured.count > 0
-    std[changed] = np.where(seen, np.maximum(np.sqrt(measured.var), floors), 1.0).astype(np.float32)
+    spread = measured.var
+    if zero_mean_steps and representation.root == "velocity":
+        steps = np.isin(changed, STEP_DIMS)
+        spread = np.where(steps, measured.var + measured.mean**2, measured.var)
+        mean[changed] = np.where(steps, 0.0, measured.mean)
+    std[changed] = np.where(seen, np.maximum(np.sqrt(spread), floors), 1.0).astype(np.float32)
     return Stats(
         mean=mean, std=std, var=var, count=count, num_frames=base.num_frames, split=base.split, std_floor=base.std_floor
     )

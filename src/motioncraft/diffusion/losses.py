@@ -7,6 +7,7 @@ and ``frame_mask`` ``(B, F)`` (True = real frame) — and ignore whatever masked
 from __future__ import annotations
 
 from collections.abc import Mapping
+from types import MappingProxyType
 
 import torch
 from torch import Tensor
@@ -16,12 +17,18 @@ from motioncraft.motion.layout import FRAME_DIM, SLICES, part
 
 
 def velocity_loss(
-    pred: Tensor, target: Tensor, dim_mask: Tensor | None = None, frame_mask: Tensor | None = None
+    pred: Tensor,
+    target: Tensor,
+    dim_mask: Tensor | None = None,
+    frame_mask: Tensor | None = None,
+    weights: Tensor | None = None,
 ) -> Tensor:
     """MSE between the frame-to-frame differences of ``pred`` and ``target`` ``(B, F, D)`` (MDM's ``L_vel``).
 
     A per-frame error that is independent from frame to frame costs ``x0_loss`` little but shows as jitter;
-    this term prices it directly. Only differences between two consecutive real frames count.
+    this term prices it directly. Only differences between two consecutive real frames count. ``weights``
+    ``(D,)`` multiply each value's squared differences; the mean stays over the valid entries, so a weight on
+    a few values adds to what they cost and leaves every other value priced as without weights.
     """
     if pred.shape != target.shape or pred.dim() != 3:
         raise ValueError(f"pred and target must both be (B, F, D), got {tuple(pred.shape)} and {tuple(target.shape)}")
@@ -38,6 +45,10 @@ def velocity_loss(
         valid = valid & (fm[:, 1:] & fm[:, :-1])[..., None]
     diff = torch.diff(pred, dim=1) - torch.diff(target, dim=1)
     squared = torch.where(valid, diff, torch.zeros((), dtype=pred.dtype, device=pred.device)).square()
+    if weights is not None:
+        if weights.shape != (dims,):
+            raise ValueError(f"weights must be ({dims},), got {tuple(weights.shape)}")
+        squared = squared * weights.to(device=pred.device, dtype=pred.dtype)
     return squared.sum() / valid.sum().clamp(min=1).to(pred.dtype)
 
 
@@ -65,6 +76,14 @@ def foot_contact_loss(
     speed2 = (torch.diff(pred_feet, dim=1) * fps).square().sum(-1)
     squared = torch.where(valid, speed2, torch.zeros((), dtype=speed2.dtype, device=speed2.device))
     return squared.sum() / valid.sum().clamp(min=1).to(speed2.dtype)
+
+
+#: stage 1's default ``velocity_loss_weights``: the root translation's frame-to-frame change weighs 10x. Its height
+#: is normalised by its spread over sitting, squatting and jumping (10 cm), so a height that shakes by half a
+#: centimetre every frame cost the unweighted velocity term almost nothing (benchmarks/RESULTS.md, "The root
+#: that bobbed": 10x keeps R-Precision and FID and brings the root jitter to the ground truth's; 100x smooths
+#: it below the ground truth's and costs FID).
+DEFAULT_VELOCITY_LOSS_WEIGHTS: Mapping[str, float] = MappingProxyType({"trans": 10.0})
 
 
 def value_weights(weights: Mapping[str, float] | None) -> Tensor | None:

@@ -36,6 +36,7 @@ from motioncraft.evaluation.metrics.sanity import (
     GroundPenetration,
     JointJerk,
     MotionEnergyRatio,
+    RootBob,
     RootJitter,
     RootStep,
     RootTravel,
@@ -80,6 +81,7 @@ SANITY_METRICS: Mapping[str, SanityInfo] = MappingProxyType(
         "root_travel": SanityInfo("Root travel", "m"),
         "travel_ratio": SanityInfo("Travel ratio", "gen/GT"),
         "root_step": SanityInfo("Root step", "cm/frame"),
+        "root_bob": SanityInfo("Root bob", "cm/frame"),
         "root_jitter": SanityInfo("Root jitter", "cm/frame"),
         "body_angular_speed": SanityInfo("Body ang. speed", "rad/s"),
         "joint_jerk": SanityInfo("Jerk", "m/s³"),
@@ -158,6 +160,7 @@ class SanityScores:
         self.floor, self.groups, self.reference, self.fps = float(floor), groups, reference, fps
         self.frame_metrics = {
             "root_step": RootStep(fps=fps),
+            "root_bob": RootBob(fps=fps),
             "root_jitter": RootJitter(fps=fps),
             "body_angular_speed": BodyAngularSpeed(fps=fps),
             "joint_jerk": JointJerk(fps=fps),

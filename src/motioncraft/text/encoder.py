@@ -59,7 +59,10 @@ class TextEncoder(nn.Module):
 
     ``backend`` is a :class:`TextBackend` or a registry name (``"minilm"``, ``"clip"``). The
     frozen outputs go through ``Linear(backend.dim, width)`` and ``num_layers`` transformer
-    encoder layers (batch-first, GELU, key padding mask) and a final LayerNorm. ``cache_size`` /
+    encoder layers (batch-first, GELU, key padding mask) and a final LayerNorm. ``sentence_token`` puts the
+    masked mean of the frozen token states (the sentence embedding sentence-transformers models such as MiniLM
+    are trained to make semantically smooth) in front of the tokens: paraphrases that share no word still
+    share most of that token, where a model reading the tokens alone may key on single words. ``cache_size`` /
     ``cache_dir`` configure a :class:`TextFeatureCache` of the frozen outputs (``cache_size=0`` and
     no directory: no cache).
     """
@@ -72,6 +75,7 @@ class TextEncoder(nn.Module):
         num_heads: int = 4,
         dropout: float = 0.1,
         ff_dim: int = 2048,
+        sentence_token: bool = False,
         *,
         cache_size: int = 1024,
         cache_dir: str | Path | None = None,
@@ -92,6 +96,9 @@ class TextEncoder(nn.Module):
             "dropout": dropout,
             "ff_dim": ff_dim,
         }
+        self.sentence_token = bool(sentence_token)
+        if self.sentence_token:  # recorded only when set: configs written before it rebuild unchanged
+            self._sizes["sentence_token"] = True
         self.proj = nn.Linear(backend.dim, width)
         layer = nn.TransformerEncoderLayer(width, num_heads, ff_dim, dropout, activation="gelu", batch_first=True)
         self.layers = nn.TransformerEncoder(layer, num_layers, enable_nested_tensor=False) if num_layers else None
@@ -115,7 +122,13 @@ class TextEncoder(nn.Module):
         return self.cache(captions) if self.cache is not None else self.backend(captions)
 
     def project(self, states: Tensor, mask: Tensor) -> TextCondition:
-        """The trainable part: frozen states ``(B, L, D_frozen)`` + mask ``(B, L)`` → :class:`TextCondition`."""
+        """The trainable part: frozen states ``(B, L, D_frozen)`` + mask ``(B, L)`` → :class:`TextCondition`
+        (``(B, L + 1, width)`` with the sentence token)."""
+        if self.sentence_token:
+            weights = mask[..., None].to(states.dtype)
+            pooled = (states * weights).sum(1, keepdim=True) / weights.sum(1, keepdim=True).clamp(min=1.0)
+            states = torch.cat([pooled, states], dim=1)
+            mask = torch.cat([mask.any(dim=1, keepdim=True), mask], dim=1)
         x = self.proj(states.to(self.proj.weight.dtype))
         if self.layers is not None:
             # a row without any valid token would make attention all -inf (NaN): let it attend to

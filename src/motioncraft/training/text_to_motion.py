@@ -9,7 +9,12 @@ from torch import Tensor
 
 from motioncraft.data.datamodule import mix_seeds
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
-from motioncraft.diffusion.losses import foot_contact_loss, value_weights, velocity_loss
+from motioncraft.diffusion.losses import (
+    DEFAULT_VELOCITY_LOSS_WEIGHTS,
+    foot_contact_loss,
+    value_weights,
+    velocity_loss,
+)
 from motioncraft.errors import ConfigError
 from motioncraft.models.config import BackboneConfig, SizeName
 from motioncraft.models.text_to_motion import TextToMotionModel
@@ -56,19 +61,27 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
 
     What the denoiser models (:mod:`motioncraft.motion.representation`, recorded in the exported model):
     ``canonical_windows`` puts every training window's first frame at the ground-plane origin facing +Z;
-    ``root_encoding="velocity"`` models the root's per-frame ground-plane step instead of its position.
+    ``root_encoding="velocity"`` models the root's per-frame ground-plane step instead of its position;
+    ``zero_mean_steps`` normalises those steps about 0 rather than their mean, so that a normalised 0 stands
+    still (:func:`~motioncraft.data.model_stats.representation_stats`).
     Loss: the masked x0 MSE with optional per-value ``loss_weights`` (``{slice or part name: weight}``),
     plus ``velocity_loss_weight`` times the MSE of frame-to-frame differences (MDM's ``L_vel``);
+    ``velocity_loss_weights`` (``{slice or part name: weight}``) multiply the named values' terms of it; the
+    default (``None``) is :data:`~motioncraft.diffusion.losses.DEFAULT_VELOCITY_LOSS_WEIGHTS` (the root translation
+    10x, measured in benchmarks/RESULTS.md), ``{}`` weighs every value 1;
     ``velocity_loss_max_t`` (default 500, measured in benchmarks/RESULTS.md) limits that term to the rows noised
     below that timestep (the others add 0 to it; ``None``: every row);
     ``foot_contact_loss_weight`` adds MDM's foot-contact term (:func:`~motioncraft.diffusion.losses.foot_contact_loss`:
     the predicted feet's squared speed where the real feet are planted, through forward kinematics of the
     decoded windows on the neutral body).
+    ``text_sentence_token`` gives the text encoder the caption's sentence embedding as an extra token
+    (:class:`~motioncraft.text.encoder.TextEncoder`).
     ``text_backend_options`` go to the text backend, e.g. ``{name_or_path: /models/clip-vit-base-patch32}`` for
     CLIP weights in a local folder instead of the Hugging Face cache.
     """
 
     loss_weights: Tensor
+    velocity_weights: Tensor | None
     data_mean: Tensor
     data_std: Tensor
 
@@ -82,6 +95,7 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         text_heads: int = 4,
         text_ff_dim: int = 1024,
         text_dropout: float = 0.1,
+        text_sentence_token: bool = False,
         diffusion_steps: int = 1000,
         beta_start: float = 1e-4,
         beta_end: float = 0.02,
@@ -93,8 +107,10 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         aux_loss_weight: float = 0.01,
         canonical_windows: bool = True,
         root_encoding: RootEncoding = "velocity",
+        zero_mean_steps: bool = False,
         velocity_loss_weight: float = 1.0,
         velocity_loss_max_t: int | None = 500,
+        velocity_loss_weights: dict[str, float] | None = None,
         foot_contact_loss_weight: float = 0.0,
         loss_weights: dict[str, float] | None = None,
         text_backend_options: dict[str, Any] | None = None,
@@ -123,13 +139,18 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
             "num_heads": text_heads,
             "dropout": text_dropout,
             "ff_dim": text_ff_dim,
+            "sentence_token": text_sentence_token,
         }
         representation = MotionRepresentation(canonical=canonical_windows, root=root_encoding)
         schedule: dict[str, Any] = {"num_steps": diffusion_steps, "beta_start": beta_start, "beta_end": beta_end}
         self.model = TextToMotionModel(config, text, representation)
         self.diffusion = GaussianDiffusion(**schedule)
+        self.zero_mean_steps = bool(zero_mean_steps)
         weights = value_weights(loss_weights)
         self.register_buffer("loss_weights", weights, persistent=False)
+        if velocity_loss_weights is None:
+            velocity_loss_weights = dict(DEFAULT_VELOCITY_LOSS_WEIGHTS)
+        self.register_buffer("velocity_weights", value_weights(velocity_loss_weights), persistent=False)
         # the dataset's statistics (batches arrive normalised with them); set in setup()
         self.register_buffer("data_mean", torch.zeros(FRAME_DIM), persistent=False)
         self.register_buffer("data_std", torch.ones(FRAME_DIM), persistent=False)
@@ -147,7 +168,13 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
             from motioncraft.data.model_stats import representation_stats
 
             window = int(getattr(datamodule, "max_frames", None) or self.model.backbone.config.max_frames)
-            model_stats = representation_stats(datamodule.stores, self.model.representation, stats, window=window)
+            model_stats = representation_stats(
+                datamodule.stores,
+                self.model.representation,
+                stats,
+                window=window,
+                zero_mean_steps=self.zero_mean_steps,
+            )
             self.model.set_statistics(
                 torch.as_tensor(model_stats.mean), torch.as_tensor(model_stats.std), torch.as_tensor(stats.count) > 0
             )
@@ -200,11 +227,12 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
 
     def _velocity_loss(self, pred: Tensor, x0: Tensor, t: Tensor, batch: dict[str, Any]) -> Tensor:
         max_t = self.hparams.get("velocity_loss_max_t")
+        weights = self.velocity_weights
         if max_t is None:
-            return velocity_loss(pred, x0, batch["present"], batch["frame_mask"])
+            return velocity_loss(pred, x0, batch["present"], batch["frame_mask"], weights)
         rows = t < max_t
         # the mean over the gated rows, times their share: a row above max_t adds 0, one below what it adds ungated
-        gated = velocity_loss(pred, x0, batch["present"], batch["frame_mask"] & rows[:, None])
+        gated = velocity_loss(pred, x0, batch["present"], batch["frame_mask"] & rows[:, None], weights)
         return gated * rows.to(pred.dtype).mean()
 
     # -- checkpoints --------------------------------------------------------------------
@@ -221,6 +249,7 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
                 "text_layers",
                 "text_heads",
                 "text_ff_dim",
+                "text_sentence_token",
                 "canonical_windows",
                 "root_encoding",
             )

@@ -1,4 +1,5 @@
-"""Captions name every parameter that varies, so that clips differing in one never share a caption."""
+"""A clip's first caption names every parameter that varies, so that clips differing in one never share it; the
+others may be terse (side and direction only), as people describe motion."""
 
 from __future__ import annotations
 
@@ -9,7 +10,11 @@ import numpy as np
 
 from motioncraft.data.synth.actions import ACTION_NAMES, ACTIONS, ActionParams, Step
 from motioncraft.data.synth.captions import (
+    _COUNT,
+    _SPEED,
+    _TIMES,
     CAPTIONS_PER_CLIP,
+    TERSE_CHANCE,
     clip_captions,
     dance_caption,
     speech_caption,
@@ -20,10 +25,14 @@ SPEED_WORDS = {"slow": ("slow", "unhurried"), "fast": ("quick", "fast")}
 
 
 def _all_captions(step: Step, draws: int = 40) -> set[str]:
-    out: set[str] = set()
-    for s in range(draws):
-        out.update(clip_captions([step], np.random.default_rng(s)))
-    return out
+    """Every detailed caption of ``step`` (the first of each clip) over ``draws`` seeds."""
+    return {clip_captions([step], np.random.default_rng(s))[0] for s in range(draws)}
+
+
+def _count_or_speed_words() -> set[str]:
+    words = {w for options in _TIMES.values() for w in options} | set(_COUNT.values())
+    words |= {w for options in _SPEED.values() for w in options if w}
+    return words - {"zero", "one"}  # "one" also reads "hops on one leg"
 
 
 def _variants(name: str) -> list[ActionParams]:
@@ -91,3 +100,32 @@ def test_pseudo_captions_follow_the_paper():
     assert dance_caption("street", "jazz", "wildfire") == (
         "A dancer is performing a street dance in the jazz style to the rhythm of the wildfire song."
     )
+
+
+def test_terse_captions_name_side_and_direction_but_no_count_or_speed():
+    rng = np.random.default_rng(3)
+    quantities = _count_or_speed_words()
+    for name in ACTION_NAMES:
+        for p in _variants(name):
+            phrase = verb_phrase(Step(name, p), rng, terse=True)
+            assert "{" not in phrase and "  " not in phrase, (name, p, phrase)
+            assert not any(f" {w} " in f" {phrase} ".replace(",", " ") for w in quantities), (name, p, phrase)
+            if p.side in ("left", "right"):
+                assert p.side in phrase or "clockwise" in phrase, (name, p, phrase)
+            if p.side == "both":
+                assert "both" in phrase, (name, p, phrase)
+    walk = verb_phrase(Step("walk", ActionParams(direction="forward", reps=3, speed="fast")), rng, terse=True)
+    assert "step" not in walk and any(w in walk for w in ("forward", "ahead"))
+
+
+def test_the_first_caption_is_detailed_and_about_the_chance_of_the_others_is_terse():
+    step = Step("walk", ActionParams(direction="forward", reps=3))
+    firsts, terse, others = 0, 0, 0
+    for seed in range(200):
+        caps = clip_captions([step], np.random.default_rng(seed))
+        firsts += "six steps" in caps[0]
+        for cap in caps[1:]:
+            others += 1
+            terse += "steps" not in cap
+    assert firsts == 200
+    assert abs(terse / others - TERSE_CHANCE) < 0.1, terse / others

@@ -18,6 +18,7 @@ from motioncraft.evaluation.metrics.sanity import (
     GroundPenetration,
     JointJerk,
     MotionEnergyRatio,
+    RootBob,
     RootJitter,
     RootStep,
     RootTravel,
@@ -90,6 +91,14 @@ def test_a_root_shaking_one_centimetre_each_frame():
     assert value(RootStep(), motion) == pytest.approx(2.0, rel=REL)  # 2 cm from +1 to -1
     assert value(RootJitter(), motion) == pytest.approx(4.0, rel=REL)  # |+1 - 2(-1) + 1| = 4 cm
     assert value(RootTravel(), motion, key="root_travel") == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_root_bob_is_the_vertical_part_of_the_root_step():
+    motion = walk(61, 1.2)  # 4 cm a frame on the ground: no bob
+    assert value(RootBob(), motion) == pytest.approx(0.0, abs=1e-9)
+    motion[0, :, TRANS.start + 1] += 0.005 * (1 - 2 * (torch.arange(61, dtype=torch.float64) % 2))  # +-5 mm
+    assert value(RootBob(), motion) == pytest.approx(1.0, rel=REL)  # 1 cm from +5 to -5 mm
+    assert value(RootStep(), motion) == pytest.approx((4.0**2 + 1.0**2) ** 0.5, rel=REL)
 
 
 def test_padding_is_ignored_and_sequences_pool_their_frames():

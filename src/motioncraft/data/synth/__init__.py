@@ -7,7 +7,8 @@ quick start and the test suite can train and evaluate every part of MotionCraft 
 with condition-to-motion relations that are learnable and measurable:
 
 - text clips: 26 parameterised actions (side, speed, direction, amplitude, repetitions) alone or two in a
-  row, with three paraphrased captions that name every parameter (:mod:`.actions`, :mod:`.captions`);
+  row, with three paraphrased captions: the first names every parameter, the others may be terse ("a person
+  walks forward") as people's are (:mod:`.actions`, :mod:`.captions`);
 - speech: speech-like audio whose stressed syllables carry beat gestures and head nods, with the jaw
   opening in proportion to the audio energy (:mod:`.audio`, :mod:`.gestures`);
 - music: six genres at 80-160 BPM, each with its own dance moves whose hits fall on the beats

@@ -1,8 +1,13 @@
 """Captions of the synthetic clips: paraphrase templates with synonyms, and the paper's pseudo-captions.
 
-Every template of an action names each parameter that varies for it (side, speed, direction, amplitude,
-repetitions), so clips that differ in a parameter never share a caption. Text clips get three captions, like
-HumanML3D's several annotations; speech and music sequences get the paper's rule-based pseudo-captions.
+Every detailed template of an action names each parameter that varies for it (side, speed, direction,
+amplitude, repetitions), so clips that differ in a parameter never share their first caption. Text clips get
+three captions, like HumanML3D's several annotations, and like those they vary in detail: each caption after
+the first is, with probability :data:`TERSE_CHANCE`, a terse one that names only what the action does and
+with which side and in which direction ("a person walks forward", "someone waves with the right hand"),
+leaving out counts, speed and amplitude. Without them every walking caption named its steps, and a model
+trained on them learnt the word "steps", not "walks", as the cue to travel (benchmarks/RESULTS.md, "Motion
+that looks right"). Speech and music sequences get the paper's rule-based pseudo-captions.
 """
 
 from __future__ import annotations
@@ -15,6 +20,8 @@ import numpy as np
 from motioncraft.data.synth.actions import ACTIONS, ActionParams, Step
 
 CAPTIONS_PER_CLIP = 3
+#: the chance that a caption after a clip's first is terse (no counts, speed or amplitude)
+TERSE_CHANCE = 0.5
 
 _SUBJECTS = ("a person", "someone", "a man", "a woman", "the person", "a figure", "a human")
 _SPEED = MappingProxyType(
@@ -178,6 +185,38 @@ _TEMPLATES: Mapping[str, tuple[str, ...]] = MappingProxyType(
     }
 )
 
+# Per action: terse verb phrases, naming only the side and the direction (what a person says without counting)
+_TERSE: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {
+        "walk": ("walks {dir}", "strolls {dir}", "is walking {dir}"),
+        "run": ("runs forward", "jogs ahead", "is running forward"),
+        "turn": ("turns {dir} {turn}", "rotates {dir} {turn}"),
+        "spin": ("spins around {turn}", "twirls {turn}"),
+        "jump": ("jumps {dir}", "leaps {dir}"),
+        "squat": ("squats", "does a squat", "squats down"),
+        "kick": ("kicks with {leg}", "does a kick with {leg}"),
+        "punch": ("punches {hand}", "throws punches {hand}", "boxes {hand}"),
+        "wave": ("waves {hand}", "waves hello {hand}"),
+        "clap": ("claps", "claps their hands"),
+        "raise_arms": ("raises {arm} {dir}", "lifts {arm} {dir}"),
+        "bow": ("bows", "takes a bow", "makes a bow"),
+        "sit_down": ("sits down", "takes a seat"),
+        "stand_up": ("stands up", "gets up"),
+        "side_step": ("steps sideways {sideways}", "side-steps {sideways}"),
+        "stretch": ("stretches {dir}", "does a stretch {dir}"),
+        "point": ("points {dir} {hand}", "points {dir} using {arm}"),
+        "crouch_walk": ("walks forward crouching", "sneaks forward in a crouch"),
+        "jumping_jacks": ("does jumping jacks", "does star jumps"),
+        "lunge": ("lunges forward with {leg}", "does a lunge with {leg}"),
+        "nod": ("nods", "nods their head"),
+        "shake_head": ("shakes their head", "shakes the head no"),
+        "march": ("marches in place", "marches on the spot"),
+        "throw": ("throws something {hand}", "throws a ball {hand}"),
+        "hop": ("hops on {leg}", "hops on one leg, {leg}"),
+        "arm_circles": ("circles {arm} {dir}", "makes {dir} arm circles with {arm}"),
+    }
+)
+
 # direction phrases per action
 _DIRECTIONS: Mapping[str, Mapping[str, tuple[str, ...]]] = MappingProxyType(
     {
@@ -226,8 +265,9 @@ def _steps_of(step: Step) -> int:
     }.get(step.action, reps)
 
 
-def verb_phrase(step: Step, rng: np.random.Generator) -> str:
-    """One paraphrase of ``step`` as a verb phrase ("waves with the left hand twice")."""
+def verb_phrase(step: Step, rng: np.random.Generator, terse: bool = False) -> str:
+    """One paraphrase of ``step`` as a verb phrase ("waves with the left hand twice"; ``terse``: "waves with
+    the left hand")."""
     p: ActionParams = step.params
     spec = ACTIONS[step.action]
     side = p.side or ""
@@ -244,12 +284,13 @@ def verb_phrase(step: Step, rng: np.random.Generator) -> str:
         "sideways": _pick(rng, _SIDEWAYS[side]) if side in _SIDEWAYS else "",
         "dir": _pick(rng, _DIRECTIONS[step.action][p.direction]) if p.direction else "",
     }
-    text = _pick(rng, _TEMPLATES[step.action]).format(**slots)
+    text = _pick(rng, (_TERSE if terse else _TEMPLATES)[step.action]).format(**slots)
     return " ".join(text.replace(" ,", ",").split()).strip(" ,")
 
 
 _JOINERS = (
     "{s} {a} and then {b}",
+    "{s} {a} and {b}",
     "{s} {a}, then {b}",
     "{s} first {a} and afterwards {b}",
     "{s} {a}, and after that {b}",
@@ -257,11 +298,13 @@ _JOINERS = (
 
 
 def clip_captions(steps: Sequence[Step], rng: np.random.Generator, k: int = CAPTIONS_PER_CLIP) -> list[str]:
-    """``k`` different captions of a clip of one or two actions."""
+    """``k`` different captions of a clip of one or two actions: the first detailed, each other one terse with
+    probability :data:`TERSE_CHANCE`."""
     out: list[str] = []
     for _ in range(8 * k):
         subject = _pick(rng, _SUBJECTS)
-        phrases = [verb_phrase(s, rng) for s in steps]
+        terse = bool(out) and bool(rng.random() < TERSE_CHANCE)
+        phrases = [verb_phrase(s, rng, terse) for s in steps]
         if len(phrases) == 1:
             text = f"{subject} {phrases[0]}"
         else:

@@ -171,6 +171,17 @@ def root_steps(motion: Tensor, frame_mask: Tensor | None = None) -> tuple[Tensor
     return torch.linalg.vector_norm(trans[:, 1:] - trans[:, :-1], dim=-1), _runs(mask, 1)
 
 
+def root_bobs(motion: Tensor, frame_mask: Tensor | None = None) -> tuple[Tensor, Tensor]:
+    """``(bob (B, F-1) metres/frame, valid (B, F-1))``: the root height's frame-to-frame change, ``|Δy|``.
+
+    The vertical part of :func:`root_steps`: a root that shakes up and down by a few millimetres every frame
+    shows as a root step as large as a slow walk's, so this says which of the two it is."""
+    _check_motion(motion)
+    mask = _frames(motion, frame_mask)
+    height = _trans(motion)[..., 1]
+    return (height[:, 1:] - height[:, :-1]).abs(), _runs(mask, 1)
+
+
 def root_jitters(motion: Tensor, frame_mask: Tensor | None = None) -> tuple[Tensor, Tensor]:
     """``(jitter (B, F-2) metres/frame, valid)``: norm of ``trans[f+1] - 2 trans[f] + trans[f-1]``."""
     _check_motion(motion)
@@ -360,6 +371,15 @@ class RootStep(_FrameMean):
 
     def _values(self, motion, joints, frame_mask):
         return root_steps(motion, frame_mask)
+
+
+class RootBob(_FrameMean):
+    """Mean vertical root step, cm/frame: ``compute() -> {"root_bob", "num_frames", "num_sequences"}``."""
+
+    key, scale, needs_joints = "root_bob", _CM, False
+
+    def _values(self, motion, joints, frame_mask):
+        return root_bobs(motion, frame_mask)
 
 
 class RootJitter(_FrameMean):

@@ -1,0 +1,51 @@
+"""Known answers of the auxiliary losses on a predicted x0 window."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from motioncraft.diffusion.losses import value_weights, velocity_loss
+from motioncraft.errors import ConfigError
+from motioncraft.motion.layout import FRAME_DIM, SLICES
+
+
+def _jitter(dim: int, frames: int = 9, size: float = 0.5) -> tuple[torch.Tensor, torch.Tensor]:
+    """A target at rest and a prediction whose value ``dim`` alternates ±size from frame to frame."""
+    target = torch.zeros(1, frames, FRAME_DIM)
+    pred = target.clone()
+    pred[0, :, dim] = size * (-1.0) ** torch.arange(frames)
+    return pred, target
+
+
+def test_velocity_loss_prices_frame_to_frame_jitter():
+    pred, target = _jitter(310)
+    # every difference of value 310 is ±1 (squared 1), all others 0: the mean over 8 x 322 entries
+    assert float(velocity_loss(pred, target)) == pytest.approx(1.0 / FRAME_DIM)
+    # a constant offset is no velocity error
+    assert float(velocity_loss(target + 0.3, target)) == 0.0
+
+
+def test_velocity_loss_weights_multiply_only_the_named_values():
+    pred, target = _jitter(310)
+    plain = float(velocity_loss(pred, target))
+    trans = value_weights({"trans": 100.0})
+    assert float(velocity_loss(pred, target, weights=trans)) == pytest.approx(100 * plain)
+    # the same weight elsewhere leaves this error priced as before (the mean is not renormalised)
+    hands = value_weights({"pose_hand": 100.0})
+    assert float(velocity_loss(pred, target, weights=hands)) == pytest.approx(plain)
+    assert SLICES["trans"].start <= 310 < SLICES["trans"].stop
+    with pytest.raises(ValueError, match="weights"):
+        velocity_loss(pred, target, weights=torch.ones(3))
+    with pytest.raises(ConfigError, match="unknown loss weight name"):
+        value_weights({"height": 2.0})
+
+
+def test_velocity_loss_ignores_masked_frames_and_values():
+    pred, target = _jitter(310)
+    dims = torch.ones(FRAME_DIM, dtype=torch.bool)
+    dims[310] = False
+    assert float(velocity_loss(pred, target, dims)) == 0.0
+    frames = torch.zeros(1, 9, dtype=torch.bool)
+    frames[0, :2] = True  # one difference counts
+    assert float(velocity_loss(pred, target, None, frames)) == pytest.approx(1.0 / FRAME_DIM)
