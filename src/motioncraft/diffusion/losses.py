@@ -80,9 +80,9 @@ def foot_contact_loss(
 
 #: stage 1's default ``velocity_loss_weights``: the root translation's frame-to-frame change weighs 10x. Its height
 #: is normalised by its spread over sitting, squatting and jumping (10 cm), so a height that shakes by half a
-#: centimetre every frame cost the unweighted velocity term almost nothing (benchmarks/RESULTS.md, "The root
-#: that bobbed": 10x keeps R-Precision and FID and brings the root jitter to the ground truth's; 100x smooths
-#: it below the ground truth's and costs FID).
+#: centimetre every frame cost the unweighted velocity term almost nothing (benchmarks/RESULTS.md, "Why the walker
+#: does not walk: the words, and the root that bobbed": 10x keeps R-Precision and FID and brings the root jitter
+#: to the ground truth's; 100x smooths it below the ground truth's and costs FID).
 DEFAULT_VELOCITY_LOSS_WEIGHTS: Mapping[str, float] = MappingProxyType({"trans": 10.0})
 
 

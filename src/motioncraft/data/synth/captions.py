@@ -6,8 +6,9 @@ three captions, like HumanML3D's several annotations, and like those they vary i
 the first is, with probability :data:`TERSE_CHANCE`, a terse one that names only what the action does and
 with which side and in which direction ("a person walks forward", "someone waves with the right hand"),
 leaving out counts, speed and amplitude. Without them every walking caption named its steps, and a model
-trained on them learnt the word "steps", not "walks", as the cue to travel (benchmarks/RESULTS.md, "Motion
-that looks right"). Speech and music sequences get the paper's rule-based pseudo-captions.
+trained on them learnt the word "steps", not "walks", as the cue to travel (benchmarks/RESULTS.md, "Why the
+walker does not walk"; varying the detail alone did not teach it "walks"). Speech and music sequences get the
+paper's rule-based pseudo-captions.
 """
 
 from __future__ import annotations
