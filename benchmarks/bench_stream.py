@@ -11,7 +11,8 @@ chunk's work is done and takes the measured compute time, so the latency (chunk 
 includes any backlog; the same is computed with each chunk's CPU time (``time.process_time``) as its work,
 what one unshared core would take (the machine may be shared). Prints:
 
-* latency p50/p95/max over the chunks after the first window, how many took over 1 s, and the startup latency;
+* latency p50/p95/max over the chunks after the first window, how many took over 1 s, the three slowest chunks
+  (index, latency, their own work, motion chunks they gave out), and the startup latency;
 * throughput (audio seconds per compute second, × real time) and the most frames the motion lagged the audio;
 * RSS before the first chunk, after the first 10 (warm), in the middle and at the end;
 * seam vs interior jerk: the body joints' |v[f] - v[f-1]| of tests/generation/test_long.py at each chunk's
@@ -86,6 +87,7 @@ def run_stream(pipe, args, seconds: float, *, steps: int, lookahead: str, keep: 
     from motioncraft.generation.streaming import MotionStream
 
     stream = MotionStream(pipe, sample_rate=RATE, steps=steps, hop=args.hop, lookahead=lookahead, seed=args.seed)
+    warm_up_s = None if args.no_warm_up else round(stream.warm_up(), 3)
     latencies, lag, compute_total = [], 0, 0.0
     seam, inside, previous = [], [], None
     kept: list[torch.Tensor] = []
@@ -94,6 +96,7 @@ def run_stream(pipe, args, seconds: float, *, steps: int, lookahead: str, keep: 
     cpu_latencies, cpu_total = [], 0.0
     began = time.perf_counter()
     sizes_seen = set()
+    chunk_work: list[tuple[int, float, float, int]] = []  # (chunk, latency, its own work, motions out)
     n_chunks = int(np.ceil(seconds / args.chunk_seconds))
     for k, samples in enumerate(speech_chunks(args.files, seconds, args.chunk_seconds)):
         arrival = (k + 1) * args.chunk_seconds if not args.realtime else None
@@ -114,6 +117,7 @@ def run_stream(pipe, args, seconds: float, *, steps: int, lookahead: str, keep: 
         if motions:
             latencies.append(latency)
             cpu_latencies.append(cpu_clock - (arrival or 0.0))
+            chunk_work.append((k, latency, work, len(motions)))
         spanned = round((k + 1) * args.chunk_seconds * 30)
         lag = max(lag, spanned - stream.frames_out) if stream.frames_out else lag
         for m in motions:
@@ -148,11 +152,16 @@ def run_stream(pipe, args, seconds: float, *, steps: int, lookahead: str, keep: 
         "lookahead": lookahead,
         "hop": stream.hop,
         "window": stream.window,
+        "warm_up_s": warm_up_s,
         "first_latency_s": round(latencies[0], 3) if latencies else None,
         "latency_p50_s": round(float(np.percentile(lat, 50)), 3),
         "latency_p95_s": round(float(np.percentile(lat, 95)), 3),
         "latency_max_s": round(float(lat.max()), 3),
         "chunks_over_1s": int((lat > 1.0).sum()),
+        "slowest_chunks": [
+            {"chunk": k, "latency_s": round(lt, 3), "work_s": round(w, 3), "motions": n}
+            for k, lt, w, n in sorted(chunk_work[1:], key=lambda c: -c[1])[:3]
+        ],
         "throughput_x_realtime": round(seconds / compute_total, 2),
         "cpu_time": {
             "latency_p50_s": round(float(np.percentile(cpu_lat, 50)), 3),
@@ -219,6 +228,9 @@ def main() -> None:
     p.add_argument("--quality-seconds", type=float, default=30.0, help="sanity at --steps vs 50 (0: skip)")
     p.add_argument(
         "--seam-fade", type=int, default=None, help="frames of the overlap fade (default: the pipeline's; 0: off)"
+    )
+    p.add_argument(
+        "--no-warm-up", action="store_true", help="do not call MotionStream.warm_up() before the first chunk"
     )
     p.add_argument("--json", default=None, help="also write the figures to this file")
     args = p.parse_args()

@@ -41,6 +41,20 @@ def test_velocity_loss_weights_multiply_only_the_named_values():
         value_weights({"height": 2.0})
 
 
+def test_the_root_height_and_ground_plane_are_weighed_apart():
+    start = SLICES["trans"].start
+    w = value_weights({"trans": 10.0, "root_height": 100.0})
+    assert w is not None
+    assert w[start].item() == w[start + 2].item() == 10.0 and w[start + 1].item() == 100.0
+    assert int((w != 1).sum()) == 3
+    ground = value_weights({"root_ground": 5.0})
+    assert ground is not None and ground[[start, start + 2]].tolist() == [5.0, 5.0] and ground[start + 1] == 1.0
+    pred, target = _jitter(start + 1)  # a bobbing height
+    plain = float(velocity_loss(pred, target))
+    assert float(velocity_loss(pred, target, weights=w)) == pytest.approx(100 * plain)
+    assert float(velocity_loss(pred, target, weights=ground)) == pytest.approx(plain)
+
+
 def test_velocity_loss_ignores_masked_frames_and_values():
     pred, target = _jitter(310)
     dims = torch.ones(FRAME_DIM, dtype=torch.bool)

@@ -155,3 +155,18 @@ def test_a_modality_without_a_streamer_is_refused(model_dir, branch_dirs):
     music = MotionCraft.load(model_dir, branches=[branch_dirs["music"]], device="cpu")
     with pytest.raises(ConfigError, match="cannot be streamed"):
         MotionStream(music, sample_rate=SR, modality="music")
+
+
+def test_warming_up_changes_nothing_the_stream_outputs(pipe):
+    y = voice(3.1)
+    cold = list(MotionStream(pipe, sample_rate=SR, seed=5, steps=2, lookahead="pad").run(chunks(y, 4000)))
+    stream = MotionStream(pipe, sample_rate=SR, seed=5, steps=2, lookahead="pad")
+    fresh = stream.state_sizes()
+    assert stream.warm_up() > 0
+    assert stream.state_sizes() == fresh and stream.frames_out == 0
+    warm = list(stream.run(chunks(y, 4000)))
+    assert [m.num_frames for m in warm] == [m.num_frames for m in cold]
+    for a, b in zip(warm, cold, strict=True):
+        assert torch.equal(a.data, b.data)
+    with pytest.raises(ConfigError, match="before the first audio chunk"):
+        stream.warm_up()

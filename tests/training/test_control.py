@@ -321,3 +321,31 @@ def test_velocity_loss_enters_the_branch_loss_by_default(bundle, dataset):
     assert float(b["loss"]) == pytest.approx(float(b["mse"] + b["vel"] + 0.01 * b["aux"]), rel=1e-5)
     with pytest.raises(ConfigError, match="velocity_loss_weight"):
         module(bundle, velocity_loss_weight=-1.0)
+
+
+def test_loss_weights_price_the_named_values_of_both_terms(bundle, dataset):
+    data = MotionDataModule(str(dataset), task="s2g", window=32, stride=32, batch_size=2)
+    data.setup("fit")
+    batch = next(iter(data.train_dataloader()))
+    plain = module(bundle)
+    losses = {}
+    for w in (1.0, 2.0, 11.0):
+        mod = module(bundle, loss_weights={"trans": w}, velocity_loss_weights={"trans": w})
+        mod.load_state_dict(plain.state_dict())
+        losses[w] = mod.diffusion_loss(batch, torch.Generator().manual_seed(0))
+    base = plain.diffusion_loss(batch, torch.Generator().manual_seed(0))
+    for key in ("mse", "vel"):
+        torch.testing.assert_close(losses[1.0][key], base[key])  # weight 1 is no weight
+        assert float(losses[2.0][key]) != float(losses[1.0][key])
+    # the velocity term sums the weighted squares over the same count: linear in the weight of the 3 trans values
+    vel = {w: float(out["vel"]) for w, out in losses.items()}
+    assert vel[11.0] - vel[1.0] == pytest.approx(10 * (vel[2.0] - vel[1.0]), rel=1e-4)
+    # the x0 MSE is a weighted mean: with a = the trans share of the valid entries, MSE_w = (MSE_1 + (w-1)·a·m_t)
+    # / (1 + (w-1)·a), m_t the trans values' own mean; m_t from w = 2 predicts w = 11
+    a = SLICES["trans"].stop - SLICES["trans"].start
+    a /= int(batch["present"][0].sum())
+    mse = {w: float(out["mse"]) for w, out in losses.items()}
+    a_mt = mse[2.0] * (1 + a) - mse[1.0]
+    assert mse[11.0] == pytest.approx((mse[1.0] + 10 * a_mt) / (1 + 10 * a), rel=1e-4)
+    with pytest.raises(ConfigError, match="unknown loss weight name 'tail'"):
+        module(bundle, loss_weights={"tail": 2.0})

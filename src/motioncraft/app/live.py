@@ -91,6 +91,7 @@ class LiveSession:
             hop=hop,
             lookahead="pad",
         )
+        self.stream.warm_up()  # at session start, not in the first microphone chunk's latency
         self.sample_rate = int(sample_rate)
         self.max_frames = max(1, round(view_seconds * FPS))
         self._recent: deque[Any] = deque()  # motion chunks, the newest last, at most max_frames frames in all

@@ -129,6 +129,7 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
         first=args.first,
         precision=args.precision,
     )
+    stream.warm_up()  # before the first chunk is read: a live source's audio does not queue behind it
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)

@@ -86,9 +86,19 @@ def foot_contact_loss(
 DEFAULT_VELOCITY_LOSS_WEIGHTS: Mapping[str, float] = MappingProxyType({"trans": 10.0})
 
 
+#: loss-weight names for parts of the root translation ``trans`` (x, height, z): its height, which keeps its
+#: absolute value in the model space, and its ground-plane position (per-frame steps with ``root_encoding:
+#: velocity``), so that the two can be priced apart
+TRANS_PARTS: Mapping[str, tuple[int, ...]] = MappingProxyType(
+    {"root_height": (SLICES["trans"].start + 1,), "root_ground": (SLICES["trans"].start, SLICES["trans"].start + 2)}
+)
+
+
 def value_weights(weights: Mapping[str, float] | None) -> Tensor | None:
     """A ``(322,)`` per-value loss weight from ``{name: weight}``; names are storage slices (``trans``,
-    ``pose_hand``, ...) or body parts (``left_arm``, ...); unnamed values weigh 1. ``None``/empty -> None."""
+    ``pose_hand``, ...), body parts (``left_arm``, ...) or :data:`TRANS_PARTS` (``root_height``,
+    ``root_ground``); unnamed values weigh 1; a later name overrides an earlier one where they overlap.
+    ``None``/empty -> None."""
     if not weights:
         return None
     out = torch.ones(FRAME_DIM)
@@ -97,11 +107,13 @@ def value_weights(weights: Mapping[str, float] | None) -> Tensor | None:
             raise ConfigError(f"loss weight of {name!r} must be a non-negative number, got {w!r}")
         if name in SLICES:
             out[SLICES[name]] = float(w)
+        elif name in TRANS_PARTS:
+            out[list(TRANS_PARTS[name])] = float(w)
         else:
             try:
                 dims = list(part(name).dims)
             except (KeyError, ValueError):
-                known = ", ".join(SLICES)
+                known = ", ".join([*SLICES, *TRANS_PARTS])
                 raise ConfigError(f"unknown loss weight name {name!r}; use a slice ({known}) or a body part") from None
             out[dims] = float(w)
     return out

@@ -390,6 +390,7 @@ class MotionCraft:
             first=first,
             precision=precision,
         )
+        stream.warm_up()  # the first window's one-off costs now, not queued behind the first audio
         return stream.run(audio_chunks)
 
     # -- internals -------------------------------------------------------------------------

@@ -20,6 +20,11 @@ provisional features of the frames the audio received so far spans (computed as 
 a chunk of audio ending on a frame boundary gives its motion at once. benchmarks/RESULTS.md ("Streaming")
 measures both.
 
+Warm-up. The first window of a process pays one-off costs (the text model and libraries loading, first-call
+allocations): several times a window's sampling time, which the chunks behind it then queue for.
+:meth:`MotionStream.warm_up` pays them before the audio starts, without changing what the stream outputs;
+``Pipeline.stream``, ``motioncraft stream`` and the app's live session call it.
+
 Memory: the stream holds the last ``W`` output frames, at most ``W`` + one chunk of feature frames and the
 extractor's own bounded context; nothing grows with the stream's length.
 """
@@ -125,8 +130,8 @@ class MotionStream:
         self._generator = torch.Generator(device=pipeline.device).manual_seed(self.seed)
         spec = registry.get(modality)
         self.feature_rate = float(spec.feature_rate)
+        self._streamer_class = cls = spec.load_streamer_class()
         if extractor is None:
-            cls = spec.load_streamer_class()
             if cls is None:
                 raise ConfigError(f"the {modality} plugin cannot be streamed (its spec names no streamer_ref)")
             extractor = cls(self.sample_rate)
@@ -139,6 +144,46 @@ class MotionStream:
         self._finished = False
 
     # -- the stream -------------------------------------------------------------------------
+    def warm_up(self) -> float:
+        """Pay the first window's one-off costs now, before any audio; returns the seconds it took.
+
+        Features come from a fresh extractor of the plugin's streamer class fed a second of silence, and one window of each size the
+        stream samples (the first, then full windows with known frames) is sampled with its own generator and
+        discarded: the stream's state, its random numbers and so its output are unchanged.
+        """
+        if self._done or self._received:
+            raise ConfigError("warm_up() must come before the first audio chunk")
+        began = time.perf_counter()
+        if self._streamer_class is not None:  # a fresh extractor: the stream's own may hold unpicklable state
+            extractor = self._streamer_class(self.sample_rate)
+            extractor.push(np.zeros(self.sample_rate, np.float32))
+            if self.lookahead == "pad":
+                extractor.pending()
+        pipe, dim = self.pipeline, self._features.shape[1]
+        generator = torch.Generator(device=pipe.device).manual_seed(self.seed)
+        for length, known in sorted({(self._first, 0), (self.window, self.window - self.hop)}):
+            count = max(1, round(length * self.feature_rate / FPS))
+            conds = {
+                self.modality: (
+                    torch.zeros(1, count, dim, device=pipe.device),
+                    torch.ones(1, count, dtype=torch.bool, device=pipe.device),
+                )
+            }
+            pipe._sample_windows(
+                self._drive,
+                generator,
+                [self.text],
+                [length],
+                [torch.zeros(known, FRAME_DIM, device=pipe.device)],  # zeros: the rest pose at the origin
+                conds,
+                guidance=self.guidance,
+                guidance_form=self.guidance_form,
+                scales=self.scales,
+                autocast=self._autocast,
+                progress=None,
+            )
+        return time.perf_counter() - began
+
     def push(self, samples: Any) -> list[Motion]:
         """Add a chunk of mono samples (float in [-1, 1] or int16/int32 PCM); return the motion chunks it completes."""
         if self._finished:

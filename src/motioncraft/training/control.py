@@ -51,7 +51,7 @@ from torch import Tensor, nn
 from motioncraft.checkpoints import load_model, read_bundle_config, save_model, state_fingerprint
 from motioncraft.checkpoints.branch import save_branch
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
-from motioncraft.diffusion.losses import velocity_loss
+from motioncraft.diffusion.losses import value_weights, velocity_loss
 from motioncraft.errors import ConfigError
 from motioncraft.models.control_branch import BRIDGES, ControlBranch
 from motioncraft.models.controlled import ControlledModel
@@ -113,10 +113,15 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         aux_loss_weight: weight of the MoE load-balancing loss of MoE layers that train.
         velocity_loss_weight: weight of the MSE of frame-to-frame differences (MDM's ``L_vel``), as stage 1's
             default: without it a branch adds per-frame motion the x0 MSE barely prices.
+        loss_weights, velocity_loss_weights: ``{slice or part name: weight}`` multiplying the named values' terms
+            of the x0 MSE and of the velocity loss (default: none), for a control that drives a few of the 322
+            values (a root path drives the 3 of ``trans``; benchmarks/RESULTS.md, "Trajectory control branch").
     """
 
     data_mean: Tensor
     data_std: Tensor
+    loss_weights: Tensor | None
+    velocity_weights: Tensor | None
 
     def __init__(
         self,
@@ -140,6 +145,8 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         beta_end: float | None = None,
         aux_loss_weight: float = 0.01,
         velocity_loss_weight: float = 1.0,
+        loss_weights: dict[str, float] | None = None,
+        velocity_loss_weights: dict[str, float] | None = None,
         *,
         _registry: Registry | None = None,
     ):
@@ -181,6 +188,8 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         # the stage-2 dataset's statistics (batches arrive normalised with them); set in setup()
         self.register_buffer("data_mean", torch.zeros(FRAME_DIM), persistent=False)
         self.register_buffer("data_std", torch.ones(FRAME_DIM), persistent=False)
+        self.register_buffer("loss_weights", value_weights(loss_weights), persistent=False)
+        self.register_buffer("velocity_weights", value_weights(velocity_loss_weights), persistent=False)
         self._renormalize = False
         self._feature_stats_installed = False
         self._freeze()
@@ -323,14 +332,14 @@ class ControlTraining(SeededSteps, DiffusionTraining):
             conds,
             active={modality: keep_c},
         )
-        mse = x0_loss(pred, x0, batch["present"], batch["frame_mask"])
+        mse = x0_loss(pred, x0, batch["present"], batch["frame_mask"], self.loss_weights)
         aux = self.branch.aux_loss
         if self.hparams.unfreeze != "none":
             aux = aux + self.model.base.backbone.aux_loss.to(aux.device)
         out = {"mse": mse, "aux": aux}
         loss = mse + self.hparams.aux_loss_weight * aux
         if self.hparams.velocity_loss_weight > 0:
-            out["vel"] = velocity_loss(pred, x0, batch["present"], batch["frame_mask"])
+            out["vel"] = velocity_loss(pred, x0, batch["present"], batch["frame_mask"], self.velocity_weights)
             loss = loss + self.hparams.velocity_loss_weight * out["vel"]
         return {"loss": loss, **out}
 

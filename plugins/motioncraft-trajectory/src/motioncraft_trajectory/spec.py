@@ -35,6 +35,7 @@ SPEC = ModalitySpec(
     metric_refs=("motioncraft_trajectory.metrics:RootPathError",),
     title="Trajectory-to-Motion",
     input_suffixes=(".csv", ".npy"),
-    # the path moves the whole body: no local parts to unfreeze
-    branch=BranchDefaults(num_blocks=2, cond_dim=128),
+    # the path moves the whole body: no local parts to unfreeze. Guidance 6, not the core's 2.5: at 2.5 the recipe's
+    # branch covers 61 % of the requested distance, at 6 84 % (benchmarks/RESULTS.md, "Trajectory control branch")
+    branch=BranchDefaults(num_blocks=2, cond_dim=128, guidance=6.0),
 )

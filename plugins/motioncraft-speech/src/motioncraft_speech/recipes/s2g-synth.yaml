@@ -15,6 +15,10 @@ model:
     lr: 2.0e-4
     min_lr: 2.0e-5
     warmup_steps: 20
+    # the root translation's terms weigh 30x: real speakers stand still (0.4 mm a frame) and the unweighted loss let
+    # the branch keep the backbone's bob (benchmarks/RESULTS.md, "Trajectory control branch and a still speaker")
+    loss_weights: {trans: 30}
+    velocity_loss_weights: {trans: 30}
 data:
   class_path: motioncraft.data.datamodule.MotionDataModule
   init_args:

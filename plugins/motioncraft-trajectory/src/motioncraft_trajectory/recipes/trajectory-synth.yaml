@@ -14,15 +14,20 @@ model:
     unfreeze: none
     encoder: {hidden_dim: 64, num_layers: 3}
     cond_dropout: 0.1
-    lr: 2.0e-4
+    lr: 5.0e-4
     min_lr: 2.0e-5
     warmup_steps: 20
+    # the path drives 3 of the 322 values (the root translation): weighted 100x, the branch learns to follow it
+    # within the budget; unweighted its loss did not fall in 300 steps (benchmarks/RESULTS.md, "Trajectory control
+    # branch")
+    loss_weights: {trans: 100}
+    velocity_loss_weights: {trans: 100}
 data:
   class_path: motioncraft.data.datamodule.MotionDataModule
   init_args:
     data_dir: data/synth-trajectory
     modality: trajectory  # fixed windows with their paths; window and stride default to the spec's (120, 30)
-    batch_size: 16
+    batch_size: 8
     num_workers: 0
 trainer:
   max_steps: 300
@@ -31,7 +36,7 @@ trainer:
   precision: 32-true
   default_root_dir: runs/trajectory-tiny-synth
   log_every_n_steps: 10
-  val_check_interval: 100
+  val_check_interval: 300
   check_val_every_n_epoch: null
   gradient_clip_val: 1.0
   logger:
