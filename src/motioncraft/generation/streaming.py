@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
+from torch import Tensor
 
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation.timeline import Segment
@@ -169,19 +170,8 @@ class MotionStream:
                     torch.ones(1, count, dtype=torch.bool, device=pipe.device),
                 )
             }
-            pipe._sample_windows(
-                self._drive,
-                generator,
-                [self.text],
-                [length],
-                [torch.zeros(known, FRAME_DIM, device=pipe.device)],  # zeros: the rest pose at the origin
-                conds,
-                guidance=self.guidance,
-                guidance_form=self.guidance_form,
-                scales=self.scales,
-                autocast=self._autocast,
-                progress=None,
-            )
+            # zeros as the known frames: the rest pose at the origin
+            self._sample_window(generator, length, torch.zeros(known, FRAME_DIM, device=pipe.device), conds)
         return time.perf_counter() - began
 
     def push(self, samples: Any) -> list[Motion]:
@@ -299,21 +289,9 @@ class MotionStream:
         feats[0, : have.shape[0]] = have
         mask[0, : have.shape[0]] = True
         conds = {self.modality: (feats.to(pipe.device), mask.to(pipe.device))}
-        knowns = [self._tail[self._tail.shape[0] - known :] if known else self._tail[:0]]
+        tail = self._tail[self._tail.shape[0] - known :] if known else self._tail[:0]
         began = time.perf_counter()
-        x = pipe._sample_windows(
-            self._drive,
-            self._generator,
-            [self.text],
-            [end - start],
-            knowns,
-            conds,
-            guidance=self.guidance,
-            guidance_form=self.guidance_form,
-            scales=self.scales,
-            autocast=self._autocast,
-            progress=None,
-        )[0]
+        x = self._sample_window(self._generator, end - start, tail, conds)
         new = x[known : end - start]
         self._tail = torch.cat([self._tail, new])[-self.window :]
         motion = pipe._to_motion(
@@ -334,6 +312,24 @@ class MotionStream:
         )
         self._done = end
         return motion
+
+    def _sample_window(
+        self, generator: torch.Generator, length: int, known: Tensor, conds: dict[str, tuple[Tensor, Tensor]]
+    ) -> Tensor:
+        """One window ``(length, 322)`` in world space whose first ``len(known)`` frames are ``known``."""
+        return self.pipeline._sample_windows(
+            self._drive,
+            generator,
+            [self.text],
+            [length],
+            [known],
+            conds,
+            guidance=self.guidance,
+            guidance_form=self.guidance_form,
+            scales=self.scales,
+            autocast=self._autocast,
+            progress=None,
+        )[0]
 
 
 def _overlap(window: int, hop: int | None, overlap: int | None) -> int:
