@@ -332,6 +332,24 @@ def _nan_at(key: str, frame: int, value: float) -> Callable[[Path], Path]:
     return make
 
 
+def _central_entry_patched(offset: int, value: bytes, member: str | None = None) -> Callable[[Path], Path]:
+    """An npz whose zip central-directory entries (of ``member``, or all) have ``value`` at ``offset``."""
+
+    def make(tmp_path: Path) -> Path:
+        path = _write(tmp_path, _amass_arrays(50), "patched.npz")
+        raw = bytearray(path.read_bytes())
+        at = raw.find(b"PK\x01\x02")
+        while at >= 0:
+            name_len = int.from_bytes(raw[at + 28 : at + 30], "little")
+            if member is None or raw[at + 46 : at + 46 + name_len] == member.encode():
+                raw[at + offset : at + offset + len(value)] = value
+            at = raw.find(b"PK\x01\x02", at + 4)
+        path.write_bytes(bytes(raw))
+        return path
+
+    return make
+
+
 BAD_FILES: dict[str, tuple[Callable[[Path], Path], tuple[str, ...]]] = {
     "missing": (lambda p: p / "nope.npz", ("does not exist",)),
     "directory": (lambda p: (p / "d.npz").mkdir() or p / "d.npz", ("is a directory",)),
@@ -339,6 +357,9 @@ BAD_FILES: dict[str, tuple[Callable[[Path], Path], tuple[str, ...]]] = {
     "npy": (lambda p: np.save(p / "a.npy", np.zeros(3)) or p / "a.npy", (".npy array",)),
     "truncated": (lambda p: _truncate(p, _write(p, _beat2_arrays(200), "full.npz")), ("truncated",)),
     "empty zip": (lambda p: _write(p, {}), ("not a recognised motion npz", "keys: none")),
+    # zipfile raises NotImplementedError, not BadZipFile, for these (found by tests/fuzz)
+    "zip version 25.5": (_central_entry_patched(6, b"\xff"), ("truncated or corrupt", "zip file version 25.5")),
+    "compression method": (_central_entry_patched(10, b"\x63\x00", "poses.npy"), ("'poses'", "compression")),
     "no trans": (lambda p: _write(p, _amass_arrays(trans=None)), ("missing key(s) 'trans'", "amass convention")),
     "no fps": (
         lambda p: _write(p, _amass_arrays(mocap_frame_rate=None)),

@@ -82,7 +82,7 @@ class Stats:
             raise
         except FileNotFoundError:
             raise InputFileError("statistics file is missing", path=path) from None
-        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, NotImplementedError) as exc:
             raise InputFileError(f"cannot read statistics ({exc})", path=path) from None
         shapes = {k: a.shape for k, a in arrays.items()}
         expected = (dim,) if dim is not None else arrays["mean"].shape

@@ -168,7 +168,8 @@ class _NpzReader:
             raise InputFileError("is not an .npz archive (no zip signature; is it a text or other file?)", path=path)
         try:
             self._npz = np.load(path, allow_pickle=False)
-        except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+        # NotImplementedError: zipfile's answer to a zip version or compression method it does not support
+        except (zipfile.BadZipFile, EOFError, OSError, ValueError, NotImplementedError) as exc:
             raise InputFileError(f"is truncated or corrupt, not a readable .npz archive ({exc})", path=path) from None
         self.keys: set[str] = set(self._npz.files)
 
@@ -199,7 +200,7 @@ class _NpzReader:
             if "pickle" in str(exc).lower() or "object" in str(exc).lower():
                 raise self.fail(f"key {key!r} contains a pickled object array; refusing to unpickle") from None
             raise self.fail(f"key {key!r} is corrupt ({exc})") from None
-        except (zipfile.BadZipFile, zlib.error, EOFError, OSError, MemoryError) as exc:
+        except (zipfile.BadZipFile, zlib.error, EOFError, OSError, MemoryError, NotImplementedError) as exc:
             raise self.fail(f"is truncated or corrupt: key {key!r} cannot be read ({exc})") from None
         except (SyntaxError, tokenize.TokenError):
             # numpy parses each .npy header with tokenize/ast; a damaged header fails there

@@ -301,7 +301,7 @@ class DatasetWriter:
             try:
                 with np.load(shard, allow_pickle=False) as z:
                     record = json.loads(z["record"].tobytes().decode("utf-8"))
-            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, NotImplementedError) as exc:
                 log.warning("dropping unreadable shard %s (%s); its sequence will be rebuilt", shard, exc)
                 shard.unlink(missing_ok=True)
                 continue
