@@ -36,5 +36,8 @@ SPEC = ModalitySpec(
     title="Speech-to-Gesture",
     input_suffixes=(".wav", ".flac", ".ogg", ".mp3"),
     # the paper's Local-Unfreeze for speech-to-gesture: the hands' and the face's encoders/decoders
-    branch=BranchDefaults(num_blocks=2, local_parts=("left_hand", "right_hand", "face")),
+    # guidance 1.5, not the core's 2.5: on the synthetic set's speech branch 2.5 doubled the motion's diversity
+    # (29.7 against the real 15.2) and its root motion; 1.5 scored better on every S2G column
+    # (benchmarks/RESULTS.md, "The speech guidance weight")
+    branch=BranchDefaults(num_blocks=2, local_parts=("left_hand", "right_hand", "face"), guidance=1.5),
 )
