@@ -17,6 +17,9 @@ Every constraint is taken from a test clip's own motion, so each target is reach
    body starts where the clip does: error with guidance vs the same without the target;
 6. with ``--speech-branch``: each test speech clip's lower body kept, the upper body regenerated from the next
    clip's speech: upper-body Beat Alignment to that speech, edited vs the source.
+
+The seam test of 1 and 2 is also applied, at the same frames, to each clip's source motion and to its text-only
+generation, where nothing is constrained: how often a motion without seams passes it (its own pass rate).
 """
 
 from __future__ import annotations
@@ -64,6 +67,11 @@ def main() -> None:
     def add(key: str, value: float) -> None:
         rows.setdefault(key, []).append(value)
 
+    def add_null(task: str, motion: torch.Tensor, seams: list[int], name: str) -> None:
+        # the same statistic where no constraint is: does a motion without seams pass it?
+        seam, interior = metrics.boundary_jerk(motion, seams)
+        add(f"{task}_null_{name}", float(seam <= interior))
+
     def gen(caption: str, constraints: list, seconds: float | None = F / FPS) -> Motion:
         return pipe.generate(caption, seconds=seconds, steps=args.steps, seed=0, constraints=constraints or None)
 
@@ -77,9 +85,11 @@ def main() -> None:
         add("kf_written_back", float(out.meta["constraints_written_back"]))
         mask = torch.zeros(F, dtype=torch.bool)
         mask[keyed] = True
-        seam, interior = metrics.boundary_jerk(out.data, [s for s in metrics.boundaries(mask)] + [F // 2])
+        kf_seams = [s for s in metrics.boundaries(mask)] + [F // 2]
+        seam, interior = metrics.boundary_jerk(out.data, kf_seams)
         add("kf_seam_jerk", seam)
         add("kf_interior_p99", interior)
+        add_null("kf", src.data, kf_seams, "source")
         add("kf_skating", metrics.foot_skating_ratio(out.data))
         # 2. in-betweening
         k = 20
@@ -89,6 +99,7 @@ def main() -> None:
         seam, interior = metrics.boundary_jerk(out.data, [k, F - k])
         add("ib_seam_jerk", seam)
         add("ib_interior_p99", interior)
+        add_null("ib", src.data, [k, F - k], "source")
         add("ib_skating", metrics.foot_skating_ratio(out.data))
         # 3. part edit from another clip's caption
         other = clips[(n + 1) % len(clips)].captions[0]
@@ -112,6 +123,8 @@ def main() -> None:
         moved[:, 2] += src.data[0, tz]
         free[:, SLICES["trans"]] = moved
         add("path_error_text_only", metrics.root_path_error(free, points, frames))
+        add_null("kf", free, kf_seams, "free")
+        add_null("ib", free, [k, F - k], "free")
         # 5. joint target
         f = F // 2
         wrist = JOINT_INDEX["right_wrist"]
@@ -205,6 +218,12 @@ def _report(args, rows, speech, clips, seconds) -> None:
     print(f"\nkeyframe seams at or below the interior p99: {seams}/{clips} clips")
     seams = sum(s <= i for s, i in zip(rows["ib_seam_jerk"], rows["ib_interior_p99"], strict=True))
     print(f"in-betweening seams at or below the interior p99: {seams}/{clips} clips")
+    for task, label in (("kf", "keyframe"), ("ib", "in-betweening")):
+        print(
+            f"  the same {label} test where nothing is constrained (the statistic's own pass rate): "
+            f"source clips {sum(rows[f'{task}_null_source']):.0f}/{clips}, "
+            f"text-only generations {sum(rows[f'{task}_null_free']):.0f}/{clips}"
+        )
     ratio = mean("path_error") / mean("path_error_text_only")
     print(f"path error / text-only: {ratio:.3g}")
     if speech:

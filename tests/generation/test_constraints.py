@@ -20,6 +20,7 @@ from motioncraft.generation.constraints import (
     OverlapFade,
     RootPath,
     compile_constraints,
+    fade_residual,
 )
 from motioncraft.motion.layout import FRAME_DIM, SLICES, parts_dims
 from motioncraft.motion.motion import Motion
@@ -244,6 +245,49 @@ def test_a_batch_gives_each_prompt_its_own_constraints(pipe):
     assert json.loads(outs[0].meta["constraints"])[0]["frames"] == keyed
 
 
+def test_the_fade_continues_a_known_run_at_its_velocity():
+    # frames 0-3 known, moving 1 a frame; the network predicts 0 everywhere. Pulling the new frames towards the
+    # run's last value would reverse the motion at the seam; pulling them towards its continuation keeps it moving
+    n = 30
+    known = torch.zeros(n, FRAME_DIM)
+    known[:4] = torch.arange(4.0)[:, None]
+    mask = torch.zeros(n, FRAME_DIM, dtype=torch.bool)
+    mask[:4] = True
+    x0 = torch.zeros(n, FRAME_DIM)
+    out = x0 + fade_residual(x0, known, mask, taper=10) * ~mask
+    out[:4] = known[:4]
+    steps = out[1:, 0] - out[:-1, 0]
+    # the first new frame keeps the run's velocity (pulled towards the run's last value it would stop: step 0.06)
+    assert float(steps[3]) > 0.9
+    assert bool((steps[3:6] > 0).all())  # and slows down smoothly, not at once
+    torch.testing.assert_close(out[15:], x0[15:])  # and the network's prediction beyond the fade
+    # a jump between the run's last two frames (an axis-angle wrapping at pi) is not continued: the value is
+    known[3] = 40.0
+    out = x0 + fade_residual(x0, known, mask, taper=10) * ~mask
+    assert float(out[4:, 0].max()) <= 40.0
+
+
+def test_the_fade_of_a_lone_key_ignores_the_networks_bump_on_the_key():
+    # the network predicts a ramp with a bump of 5 on the keyed frame; the key lies on the ramp: the neighbours,
+    # already where the key wants them, must not be pulled down by the bump
+    n, f = 40, 20
+    ramp = torch.arange(float(n))[:, None].expand(n, FRAME_DIM).clone()
+    x0 = ramp.clone()
+    x0[f] += 5.0
+    mask = torch.zeros(n, FRAME_DIM, dtype=torch.bool)
+    mask[f] = True
+    out = x0 + fade_residual(x0, ramp, mask, taper=10) * ~mask
+    out[f] = ramp[f]
+    torch.testing.assert_close(out, ramp)
+    # a key off the prediction moves the neighbours with it, fully next to it and not at all 11 frames away
+    shifted = ramp.clone()
+    shifted[f] += 2.0
+    out = ramp + fade_residual(ramp, shifted, mask, taper=10) * ~mask
+    assert abs(float(out[f + 1, 0] - ramp[f + 1, 0]) - 2.0) < 0.05
+    torch.testing.assert_close(out[f + 11 :], ramp[f + 11 :])
+    torch.testing.assert_close(out[: f - 10], ramp[: f - 10])
+
+
 def test_a_batch_with_the_wrong_number_of_constraint_lists_is_refused(pipe):
     with pytest.raises(ConfigError, match="got 1 constraint lists for 2 prompts"):
         pipe.generate_batch(["a", "b"], steps=STEPS, constraints=[None])
@@ -259,7 +303,8 @@ def test_the_overlap_fade_moves_the_new_frames_with_the_known_ones():
     out = OverlapFade(known, mask, taper=10)(x0, x0, 0)
     expected = torch.ones(20)
     expected[:4] = 0
-    expected[4:14] = torch.arange(1, 11) / 11  # the correction -1 weighted 10/11, 9/11, ..., 1/11
+    # the known run continued (at rest: 0) minus the prediction, weighted by a raised cosine over 11 frames
+    expected[4:14] = 1 - 0.5 * (1 + torch.cos(math.pi * torch.arange(1, 11) / 11))
     torch.testing.assert_close(out[0], expected[:, None].expand(20, FRAME_DIM))
     assert torch.equal(out[1], x0[1])
     # in a batch with constrained windows, an unconstrained row gets the same correction

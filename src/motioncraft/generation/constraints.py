@@ -54,6 +54,9 @@ _GUIDE_ITERS, _GUIDE_FINAL_ITERS, _GUIDE_LR, _GUIDE_SIGMA = 8, 40, 0.05, 2.0
 _LEG = 0.2
 #: an imputed value's correction fades out over this many free frames either side (also each window's overlap)
 _TAPER = SEAM_FADE = 10
+#: a run of fixed values is continued at its last velocity up to this many normalised units a frame; a larger step
+#: between its last two frames is the representation wrapping (an axis-angle passing pi), not motion
+_CONTINUE_MAX_SLOPE = 1.0
 #: a heading correction tapers to 0 over this many frames either side
 _HEADING_TAPER = 8
 
@@ -641,31 +644,62 @@ class WindowConstraint:
 
 
 def fade_residual(x0: Tensor, known: Tensor, mask: Tensor, taper: int = _TAPER) -> Tensor:
-    """The correction ``known - x0`` of the imputed values of one window ``(L, 322)``, carried into the frames
-    nearby with a weight falling linearly to 0 over ``taper`` frames either side (add it where values are free).
+    """The correction of the imputed values of one window ``(L, 322)`` carried into the free frames nearby with a
+    weight falling from 1 to 0 over ``taper`` frames either side as a raised cosine (add it where values are free).
 
     Imputation alone leaves a jump where the fixed frames end: the network's frames next to them continue its own
-    prediction of the fixed ones, not their values. Fading the difference in moves them with the fixed frames.
-    Values known on every frame (a body shape) key no frame.
+    prediction of the fixed ones, not their values. Fading the difference in moves them with the fixed frames:
+
+    * next to a run of fixed frames (a clip, the previous window's overlap) the free frames are pulled towards the
+      run continued at its last velocity, so the seam keeps the run's velocity as well as its value;
+    * next to a lone fixed frame (a keyframe) they move by the key minus the network's prediction there, taken from
+      the prediction's free neighbours, so a bump the network makes on the keyed frame itself is not carried out;
+    * the raised cosine is flat at the key and where it reaches 0, so the fade itself adds no kink.
+
+    Values known on every frame (a body shape) key no frame. Measured in benchmarks/RESULTS.md ("Constraint seams").
     """
     n = x0.shape[0]
-    residual = torch.where(mask, known.to(x0.dtype) - x0, torch.zeros_like(x0))
+    known = known.to(x0.dtype)
     frames = torch.arange(n, device=x0.device)
     keyed = (mask & ~mask.all(0)).any(-1)
+    reference = _free_neighbour_estimate(x0, mask)
     big = n + taper + 1
     # nearest keyed frame on either side of every frame
     left = torch.where(keyed, frames, torch.full_like(frames, -big)).cummax(0).values
     right = torch.where(keyed, frames, torch.full_like(frames, 2 * big)).flip(0).cummin(0).values.flip(0)
-    weights = []
-    for side in (left, right):
-        distance = (frames - side).abs()
-        weight = (1.0 - distance.to(x0.dtype) / (taper + 1)).clamp_min(0.0)
-        weights.append(weight * ((side >= 0) & (side < n) & ~keyed))
-    total = (weights[0] + weights[1]).clamp_min(1.0)  # between two close keyed frames: a blend of both
     out = torch.zeros_like(x0)
-    for side, weight in zip((left, right), weights, strict=True):
-        out += (weight / total)[:, None] * residual[side.clamp(0, n - 1)]
+    weights, corrections = [], []
+    for side, inward in ((left, -1), (right, 1)):
+        distance = (frames - side).abs()
+        fraction = (distance.to(x0.dtype) / (taper + 1)).clamp(max=1.0)
+        weights.append(0.5 * (1.0 + torch.cos(math.pi * fraction)) * ((side >= 0) & (side < n) & ~keyed))
+        at = side.clamp(0, n - 1)
+        before = (at + inward).clamp(0, n - 1)  # the keyed frame's neighbour on the far side from this frame
+        slope = known[at] - known[before]
+        run = mask[at] & mask[before] & (before != at)[:, None] & (slope.abs() <= _CONTINUE_MAX_SLOPE)
+        continued = known[at] + slope * distance[:, None].to(x0.dtype)
+        correction = torch.where(run, continued - x0, known[at] - reference[at])
+        corrections.append(torch.where(mask[at], correction, torch.zeros_like(correction)))
+    total = (weights[0] + weights[1]).clamp_min(1.0)  # between two close keyed frames: a blend of both
+    for weight, correction in zip(weights, corrections, strict=True):
+        out += (weight / total)[:, None] * correction
     return out
+
+
+def _free_neighbour_estimate(x0: Tensor, mask: Tensor) -> Tensor:
+    """``x0`` where a fixed value's neighbours on both sides are free replaced by their mean (at the first or last
+    frame: extrapolated from the two next to it) — the network's prediction at a lone keyed frame without the
+    frame's own bump."""
+    n = x0.shape[0]
+    if n < 3:
+        return x0
+    free = ~mask
+    estimate = x0.clone()
+    inner = free[:-2] & free[2:] & mask[1:-1]
+    estimate[1:-1] = torch.where(inner, 0.5 * (x0[:-2] + x0[2:]), x0[1:-1])
+    estimate[0] = torch.where(mask[0] & free[1], 2.0 * x0[1] - x0[2], x0[0])
+    estimate[-1] = torch.where(mask[-1] & free[-2], 2.0 * x0[-2] - x0[-3], x0[-1])
+    return estimate
 
 
 class OverlapFade:
