@@ -267,7 +267,7 @@ def test_the_fade_continues_a_known_run_at_its_velocity():
     assert float(out[4:, 0].max()) <= 40.0
 
 
-def test_the_fade_of_a_lone_key_ignores_the_networks_bump_on_the_key():
+def test_the_fade_of_a_lone_key_follows_the_line_through_it():
     # the network predicts a ramp with a bump of 5 on the keyed frame; the key lies on the ramp: the neighbours,
     # already where the key wants them, must not be pulled down by the bump
     n, f = 40, 20
@@ -286,6 +286,14 @@ def test_the_fade_of_a_lone_key_ignores_the_networks_bump_on_the_key():
     assert abs(float(out[f + 1, 0] - ramp[f + 1, 0]) - 2.0) < 0.05
     torch.testing.assert_close(out[f + 11 :], ramp[f + 11 :])
     torch.testing.assert_close(out[: f - 10], ramp[: f - 10])
+    # the network's own jolt two frames after the key is pulled onto the line through the key; one 12 frames away
+    # is the network's to keep
+    x0 = torch.zeros(n, FRAME_DIM)
+    x0[f + 2] = 1.0
+    x0[f + 12] = 1.0
+    out = x0 + fade_residual(x0, torch.zeros(n, FRAME_DIM), mask, taper=10) * ~mask
+    assert float(out[f + 2].abs().max()) < 0.1
+    torch.testing.assert_close(out[f + 12], x0[f + 12])
 
 
 def test_a_batch_with_the_wrong_number_of_constraint_lists_is_refused(pipe):

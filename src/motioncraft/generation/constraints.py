@@ -652,8 +652,9 @@ def fade_residual(x0: Tensor, known: Tensor, mask: Tensor, taper: int = _TAPER) 
 
     * next to a run of fixed frames (a clip, the previous window's overlap) the free frames are pulled towards the
       run continued at its last velocity, so the seam keeps the run's velocity as well as its value;
-    * next to a lone fixed frame (a keyframe) they move by the key minus the network's prediction there, taken from
-      the prediction's free neighbours, so a bump the network makes on the keyed frame itself is not carried out;
+    * next to a lone fixed frame (a keyframe) they are pulled towards the line through the key at the prediction's
+      own velocity there (taken from the key's neighbours), so the motion passes through the key without a kink
+      and a bump the network makes on the keyed frame itself is not carried out;
     * the raised cosine is flat at the key and where it reaches 0, so the fade itself adds no kink.
 
     Values known on every frame (a body shape) key no frame. Measured in benchmarks/RESULTS.md ("Constraint seams").
@@ -662,7 +663,7 @@ def fade_residual(x0: Tensor, known: Tensor, mask: Tensor, taper: int = _TAPER) 
     known = known.to(x0.dtype)
     frames = torch.arange(n, device=x0.device)
     keyed = (mask & ~mask.all(0)).any(-1)
-    reference = _free_neighbour_estimate(x0, mask)
+    velocity = _velocity_without_the_frame(x0)
     big = n + taper + 1
     # nearest keyed frame on either side of every frame
     left = torch.where(keyed, frames, torch.full_like(frames, -big)).cummax(0).values
@@ -678,7 +679,8 @@ def fade_residual(x0: Tensor, known: Tensor, mask: Tensor, taper: int = _TAPER) 
         slope = known[at] - known[before]
         run = mask[at] & mask[before] & (before != at)[:, None] & (slope.abs() <= _CONTINUE_MAX_SLOPE)
         continued = known[at] + slope * distance[:, None].to(x0.dtype)
-        correction = torch.where(run, continued - x0, known[at] - reference[at])
+        through_key = known[at] + velocity[at] * (frames - side).to(x0.dtype)[:, None]
+        correction = torch.where(run, continued, through_key) - x0
         corrections.append(torch.where(mask[at], correction, torch.zeros_like(correction)))
     total = (weights[0] + weights[1]).clamp_min(1.0)  # between two close keyed frames: a blend of both
     for weight, correction in zip(weights, corrections, strict=True):
@@ -686,20 +688,17 @@ def fade_residual(x0: Tensor, known: Tensor, mask: Tensor, taper: int = _TAPER) 
     return out
 
 
-def _free_neighbour_estimate(x0: Tensor, mask: Tensor) -> Tensor:
-    """``x0`` where a fixed value's neighbours on both sides are free replaced by their mean (at the first or last
-    frame: extrapolated from the two next to it) — the network's prediction at a lone keyed frame without the
-    frame's own bump."""
+def _velocity_without_the_frame(x0: Tensor) -> Tensor:
+    """Per-frame velocity ``(L, 322)`` of the prediction ``x0`` from each frame's neighbours only (central difference;
+    one-sided from the next two at the first and last frame), so a keyed frame's own value does not enter it."""
     n = x0.shape[0]
+    velocity = torch.zeros_like(x0)
     if n < 3:
-        return x0
-    free = ~mask
-    estimate = x0.clone()
-    inner = free[:-2] & free[2:] & mask[1:-1]
-    estimate[1:-1] = torch.where(inner, 0.5 * (x0[:-2] + x0[2:]), x0[1:-1])
-    estimate[0] = torch.where(mask[0] & free[1], 2.0 * x0[1] - x0[2], x0[0])
-    estimate[-1] = torch.where(mask[-1] & free[-2], 2.0 * x0[-2] - x0[-3], x0[-1])
-    return estimate
+        return velocity
+    velocity[1:-1] = 0.5 * (x0[2:] - x0[:-2])
+    velocity[0] = x0[2] - x0[1]
+    velocity[-1] = x0[-2] - x0[-3]
+    return velocity
 
 
 class OverlapFade:
