@@ -129,6 +129,27 @@ def test_a_sparse_root_path_is_followed_exactly(pipe):
     assert float((out.data[frames][:, [TX, TZ]] - points).norm(dim=-1).max()) < 1e-4
 
 
+@pytest.mark.parametrize("canonical", [False, True])
+def test_a_root_path_is_followed_exactly_in_the_papers_absolute_root_space_too(canonical):
+    # absolute root: a position is a value of its own frame, imputed (not a running sum of steps to project)
+    from motioncraft.models.config import BackboneConfig
+    from motioncraft.models.text_to_motion import TextToMotionModel
+
+    torch.manual_seed(0)
+    config = BackboneConfig.named(
+        "tiny", num_layers=1, part_dim=16, ff_dim=32, num_heads=2, moe_placement="none", max_frames=32
+    )
+    text = {"backend": {"name": "minilm"}, "width": 32, "num_layers": 1, "num_heads": 2, "dropout": 0.0, "ff_dim": 64}
+    model = TextToMotionModel(config, text, MotionRepresentation(canonical=canonical, root="absolute"))
+    absolute = MotionCraft(model, diffusion=GaussianDiffusion(num_steps=100))
+    frames = [0, 15, 30, 45, 59]
+    points = torch.tensor([[0.5 * i, 0.2 * i * i] for i in range(len(frames))])
+    out = absolute.generate(
+        "a person walks", seconds=2.0, steps=STEPS, window=32, overlap=8, constraints=[RootPath(points, frames)]
+    )
+    assert float((out.data[frames][:, [TX, TZ]] - points).norm(dim=-1).max()) < 1e-4
+
+
 def test_path_headings_are_met(pipe):
     from motioncraft.motion.representation import heading
 

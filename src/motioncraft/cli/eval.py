@@ -6,7 +6,10 @@ Diversity, Face L2 and Beat Align, plus its own metrics) for each repeat, and th
 speed, joint jerk, foot skating, ground penetration, motion energy against the ground truth; t2m: root travel per
 action), then writes ``results.json`` and ``results.md`` (mean ± 95% confidence interval, Student's t, with the
 ground-truth row and the sample count of every figure) into ``--out``. ``--sanity-only`` scores only the
-motion-sanity metrics, which need no evaluator.
+motion-sanity metrics, which need no evaluator. ``--constraints`` scores the constraints instead (keyframes,
+in-betweening, part edit, root path, joint target, each taken from the split's own text clips: their errors, the
+jerk at the constraint seams against the interior, foot skating) and writes ``constraints.json`` and
+``constraints.md``.
 """
 
 from __future__ import annotations
@@ -132,6 +135,19 @@ def build_parser(registry: Registry | None = None) -> argparse.ArgumentParser:
         action="store_true",
         help="score only the motion-sanity metrics (no --evaluator needed, also for t2m)",
     )
+    parser.add_argument(
+        "--constraints",
+        action="store_true",
+        help="score the constraints on the split's text clips instead of a task (no --evaluator; --max-samples: "
+        "clips, default 10; --steps default 20); writes constraints.json/.md",
+    )
+    parser.add_argument(
+        "--constraint-frames",
+        type=int,
+        default=180,
+        metavar="N",
+        help="--constraints: frames generated per clip (default 180, two windows of the quick start's model)",
+    )
     parser.add_argument("--window", type=int, default=None, help="--modality: window in frames (default: its spec's)")
     parser.add_argument("--stride", type=int, default=None, help="--modality: window stride (default: its spec's)")
     add_protocol_arguments(parser)
@@ -202,6 +218,8 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
 
     registry = Registry.discover() if registry is None else registry
     args = build_parser(registry).parse_args(argv)
+    if args.constraints:
+        return _constraints(args, registry)
     settings = settings_from_args(
         args,
         task=args.task,
@@ -224,6 +242,41 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
     print(sanity_table(results))
     for note in results["notes"]:
         print(f"note: {note}")
+    print(f"wrote {json_path} and {md_path}")
+    return 0
+
+
+def _constraints(args: argparse.Namespace, registry: Registry) -> int:
+    """``--constraints``: the constraint suite (:mod:`motioncraft.evaluation.constraint_suite`)."""
+    import json
+
+    from motioncraft.errors import ConfigError
+    from motioncraft.evaluation.constraint_suite import (
+        ConstraintSuiteSettings,
+        constraints_table,
+        evaluate_constraints,
+    )
+    from motioncraft.evaluation.report import check_outputs
+    from motioncraft.generation.pipeline import MotionCraft
+    from motioncraft.io.atomic import atomic_write_text
+
+    clips = 10 if args.max_samples is None else args.max_samples
+    steps = 20 if args.steps is None else args.steps
+    if clips < 2 or steps < 1:
+        raise ConfigError(f"--constraints needs --max-samples >= 2 and --steps >= 1, got {clips} and {steps}")
+    names = ("constraints.json", "constraints.md")
+    out = check_outputs(args.out, names, overwrite=args.overwrite)
+    settings = ConstraintSuiteSettings(
+        split=args.split, clips=clips, frames=args.constraint_frames, steps=steps, seed=args.seed
+    )
+    pipeline = MotionCraft.load(args.model, args.branch, device=args.device, registry=registry)
+    with progress_bar("constraints: clips", enabled=not args.no_progress) as tick:
+        results = evaluate_constraints(pipeline, args.data, settings, progress=tick)
+    table = constraints_table(results)
+    out.mkdir(parents=True, exist_ok=True)
+    json_path = atomic_write_text(out / names[0], json.dumps(results, indent=2) + "\n", overwrite=args.overwrite)
+    md_path = atomic_write_text(out / names[1], table, overwrite=args.overwrite)
+    print(table)
     print(f"wrote {json_path} and {md_path}")
     return 0
 

@@ -11,7 +11,8 @@ sampler then gets a :class:`WindowConstraint` in that window's model frame, whic
   window's anchor, height, face) are known values, replaced in ``x_t`` by their noised value before each
   denoiser call and in ``x_0`` after it, so the network fills the rest in around them;
 * **path projection**: under ``root="velocity"`` the x/z slots hold per-frame steps and a position is a running
-  sum of them, so a position at an isolated frame is no per-value imputation. Steps between consecutive known
+  sum of them, so a position at an isolated frame is no per-value imputation (under ``root="absolute"``, the
+  paper's model space, it is one, and is imputed). Steps between consecutive known
   positions are imputed; otherwise each ``x_0`` is projected onto the positions: between two constrained frames
   the missing displacement is spread evenly over the free steps (the least-squares change), which is exact
   and costs no gradient;
@@ -302,25 +303,29 @@ class ConstraintPlan:
         if known and overlap is not None:
             raw[:known] = overlap
             mask[:known] = True
-        mask &= present.to(device)
         floating = anchor is None
         if anchor is None:
             anchor = Anchor(torch.zeros(1, 3, device=device), torch.full((1,), self.first_yaw(), device=device))
-        values, _ = model.encode_motion(raw[None], present, anchor)
-        model_mask = mask.clone()
-        # a step is known only where the positions on both sides of it are
-        for dim in (_TX, _TZ):
-            model_mask[1:, dim] = mask[1:, dim] & mask[:-1, dim]
-            model_mask[0, dim] = False
         targets = {f - start: p for f, p in self.positions.items() if start + known <= f < end}
-        if floating and targets:
-            ref: int | None = min(targets)
-        else:
-            ref = None
-            floating = False
+        ref: int | None = min(targets) if floating and targets else None
         ahead = self._look_ahead(start, end, targets, anchor)
         if ahead is not None and length - 1 not in targets and length - 1 >= known:
             targets[length - 1] = ahead
+        steps = getattr(getattr(model, "representation", None), "root", "velocity") == "velocity"
+        if not steps:
+            # absolute root (the paper's model space): a position is a value of its own frame, imputed like any other
+            for f, (x, z) in targets.items():
+                raw[f, _TX], raw[f, _TZ] = x, z
+                mask[f, _TX] = mask[f, _TZ] = True
+            targets, ref = {}, None
+        floating = ref is not None
+        mask &= present.to(device)
+        values, _ = model.encode_motion(raw[None], present, anchor)
+        model_mask = mask.clone()
+        if steps:  # a step is known only where the positions on both sides of it are
+            for dim in (_TX, _TZ):
+                model_mask[1:, dim] = mask[1:, dim] & mask[:-1, dim]
+                model_mask[0, dim] = False
         origin = anchor.origin[0]
         yaw = float(anchor.yaw[0])
         local = {}
