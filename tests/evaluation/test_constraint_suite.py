@@ -70,10 +70,12 @@ def test_the_cli_writes_the_report_and_refuses_to_replace_it(model_dir, synth, t
     out = tmp_path / "out"
     args = ["eval", "--constraints", "--model", str(model_dir), "--data", str(synth), "--out", str(out)]
     args += ["--max-samples", "2", "--steps", "1", "--constraint-frames", "60", "--no-progress", "--device", "cpu"]
+    args += ["--sampler", "dpmpp"]
     assert motioncraft(args) == 0
     assert "| constraint | figure | mean | worst clip |" in capsys.readouterr().out
     written = json.loads((out / "constraints.json").read_text())
     assert written["settings"]["clips"] == 2 and written["settings"]["steps"] == 1
+    assert written["settings"]["sampler"] == "dpmpp"
     assert (out / "constraints.md").read_text().startswith("# Constraints: 2 test clips of 60 frames")
     before = (out / "constraints.json").read_text()
     assert motioncraft(args) == 2  # no --overwrite

@@ -139,7 +139,8 @@ def build_parser(registry: Registry | None = None) -> argparse.ArgumentParser:
         "--constraints",
         action="store_true",
         help="score the constraints on the split's text clips instead of a task (no --evaluator; --max-samples: "
-        "clips, default 10; --steps default 20); writes constraints.json/.md",
+        "clips, default 10; --steps default 20; --sampler, --split and --seed apply; the other protocol flags do not); "
+        "writes constraints.json/.md",
     )
     parser.add_argument(
         "--constraint-frames",
@@ -267,7 +268,7 @@ def _constraints(args: argparse.Namespace, registry: Registry) -> int:
     names = ("constraints.json", "constraints.md")
     out = check_outputs(args.out, names, overwrite=args.overwrite)
     settings = ConstraintSuiteSettings(
-        split=args.split, clips=clips, frames=args.constraint_frames, steps=steps, seed=args.seed
+        split=args.split, clips=clips, frames=args.constraint_frames, steps=steps, seed=args.seed, sampler=args.sampler
     )
     pipeline = MotionCraft.load(args.model, args.branch, device=args.device, registry=registry)
     with progress_bar("constraints: clips", enabled=not args.no_progress) as tick:

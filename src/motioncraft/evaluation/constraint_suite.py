@@ -60,13 +60,15 @@ FIGURES = (
 
 @dataclass(frozen=True)
 class ConstraintSuiteSettings:
-    """What :func:`evaluate_constraints` generates: ``clips`` clips of ``frames`` frames, ``steps`` sampler steps."""
+    """What :func:`evaluate_constraints` generates: ``clips`` clips of ``frames`` frames, ``steps`` steps of
+    ``sampler`` (None: the model's)."""
 
     split: str = "test"
     clips: int = 10
     frames: int = 180
     steps: int = 20
     seed: int = 0
+    sampler: str | None = None
 
 
 def evaluate_constraints(
@@ -107,7 +109,12 @@ def evaluate_constraints(
 
     def gen(caption: str, constraints: list, seconds: float | None = F / FPS) -> Motion:
         return pipeline.generate(
-            caption, seconds=seconds, steps=settings.steps, seed=settings.seed, constraints=constraints or None
+            caption,
+            seconds=seconds,
+            steps=settings.steps,
+            sampler=settings.sampler,
+            seed=settings.seed,
+            constraints=constraints or None,
         )
 
     def seams(task: str, motion: torch.Tensor, where: list[int], name: str = "") -> None:
