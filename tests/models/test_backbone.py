@@ -32,9 +32,9 @@ def test_static_adjacency_of_every_block_is_initialised_to_identity(make_config)
         assert torch.equal(block.static.adjacency, torch.eye(12))
 
 
-@pytest.mark.parametrize("patch", [1, 3])
-def test_padded_text_tokens_do_not_change_the_output(make_config, randomize, inputs, patch) -> None:
-    model = _model(make_config, randomize, temporal_patch=patch)
+@pytest.mark.parametrize(("patch", "in_time"), [(1, False), (3, False), (1, True)])
+def test_padded_text_tokens_do_not_change_the_output(make_config, randomize, inputs, patch, in_time) -> None:
+    model = _model(make_config, randomize, temporal_patch=patch, text_in_time=in_time)
     with torch.no_grad():
         ref = model(**inputs)
         junk = torch.cat([inputs["text"], 50 * torch.randn(2, 4, inputs["text"].shape[-1])], dim=1)
@@ -64,8 +64,9 @@ def test_padded_frames_do_not_affect_real_frames(make_config, randomize, inputs,
     assert not torch.allclose(unmasked, a, atol=1e-3)
 
 
-def test_unconditional_batch_item_is_finite(make_config, randomize, inputs) -> None:
-    model = _model(make_config, randomize)
+@pytest.mark.parametrize("in_time", [False, True])
+def test_unconditional_batch_item_is_finite(make_config, randomize, inputs, in_time) -> None:
+    model = _model(make_config, randomize, text_in_time=in_time)
     mask = inputs["text_mask"].clone()
     mask[1] = False
     with torch.no_grad():
@@ -142,7 +143,9 @@ def test_moe_routes_and_exposes_a_finite_aux_loss(make_config, inputs) -> None:
     assert plain.moe is None and float(plain.aux_loss) == 0.0
 
 
-@pytest.mark.parametrize("overrides", [{}, {"moe_placement": "every", "temporal_patch": 2, "part_ff": False}])
+@pytest.mark.parametrize(
+    "overrides", [{}, {"moe_placement": "every", "temporal_patch": 2, "part_ff": False}, {"text_in_time": True}]
+)
 def test_gradients_reach_every_parameter_after_the_first_update(make_config, inputs, overrides) -> None:
     """The zero-initialised gates block gradients to their branch at step 0; one optimiser step opens them."""
     torch.manual_seed(0)
@@ -160,6 +163,58 @@ def test_gradients_reach_every_parameter_after_the_first_update(make_config, inp
         if p.grad is None or not torch.isfinite(p.grad).all() or p.grad.abs().sum() == 0
     ]
     assert not dead
+
+
+def test_text_in_time_adds_the_projected_mean_of_the_real_text_tokens(make_config, randomize, inputs) -> None:
+    from motioncraft.models.mc_attn import TextContext
+
+    plain = _model(make_config, randomize)
+    model = _model(make_config, randomize, text_in_time=True)
+    assert plain.text_to_time is None and model.text_to_time is not None and model.text_to_time.bias is None
+    tokens, mask = inputs["text"], inputs["text_mask"]
+    t_emb = torch.randn(2, model.config.time_embed_dim)
+    with torch.no_grad():
+        out = model.condition_time(t_emb, TextContext(tokens, mask))
+        all_real = model.condition_time(t_emb, TextContext(tokens, None))
+    weight = model.text_to_time.weight
+    for row in range(2):
+        real = tokens[row, mask[row]]
+        torch.testing.assert_close(out[row], t_emb[row] + weight @ real.mean(0), rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(all_real[row], t_emb[row] + weight @ tokens[row].mean(0), rtol=1e-5, atol=1e-6)
+    assert torch.equal(model.condition_time(t_emb, None), t_emb)
+    assert torch.equal(plain.condition_time(t_emb, TextContext(tokens, mask)), t_emb)
+    # the caption reaches the output through the timestep embedding as well as the attention
+    with torch.no_grad():
+        torch.nn.init.zeros_(model.text_to_time.weight)
+        without = model(**inputs)
+    torch.manual_seed(5)
+    with torch.no_grad():
+        model.text_to_time.weight.normal_()
+        assert not torch.allclose(model(**inputs), without, atol=1e-4)
+
+
+def test_a_fresh_text_in_time_backbone_is_the_paper_backbone(make_config, randomize, inputs) -> None:
+    """Zero-initialised and built last: same seed, same weights and outputs as without the option."""
+    plain = _model(make_config, randomize)
+    torch.manual_seed(0)
+    fresh = MotionCraftBackbone(make_config(text_in_time=True))
+    assert fresh.text_to_time is not None and not fresh.text_to_time.weight.any()
+    torch.manual_seed(0)
+    reference = MotionCraftBackbone(make_config())
+    shared = {k: v for k, v in fresh.state_dict().items() if not k.startswith("text_to_time.")}
+    assert shared.keys() == reference.state_dict().keys()
+    assert all(torch.equal(v, reference.state_dict()[k]) for k, v in shared.items())
+    # trained elsewhere, the projection still zero: the output is the paper backbone's
+    fresh.load_state_dict({**plain.state_dict(), "text_to_time.weight": fresh.text_to_time.weight}, strict=True)
+    with torch.no_grad():
+        torch.testing.assert_close(fresh.eval()(**inputs), plain(**inputs), rtol=0, atol=0)
+
+
+def test_text_in_time_needs_the_text_path(make_config) -> None:
+    from motioncraft.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="text_in_time needs temporal_text"):
+        make_config(text_in_time=True, temporal_text=False)
 
 
 def test_count_parameters_and_the_table(make_config) -> None:

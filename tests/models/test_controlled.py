@@ -149,3 +149,20 @@ def test_names_and_sizes_are_checked(base, batch):
         ControlledModel(other, {"speech": new_branch(base, "speech")})
     removed = model.remove_branch("speech")
     assert isinstance(removed, ControlBranch) and len(model.branches) == 0
+
+
+def test_branches_see_the_text_conditioned_timestep_embedding_of_a_text_in_time_backbone(batch):
+    torch.manual_seed(0)
+    base = randomize(TextToMotionModel(BackboneConfig.named("tiny", **BACKBONE, text_in_time=True), TEXT)).eval()
+    branch = new_branch(base, "speech")
+    model = ControlledModel(base, {"speech": branch})
+    seen: list[torch.Tensor] = []
+    branch.blocks[0].register_forward_pre_hook(lambda _module, args: seen.append(args[1]))
+    with torch.no_grad():
+        bare = base(batch["x_t"], batch["t"], batch["text"], batch["frame_mask"])
+        out = run(model, batch, ("speech",))
+        _, t_emb, _ = base.backbone.prepare(batch["x_t"], batch["t"], batch["text"].tokens, batch["text"].mask)
+        _, plain = base.backbone.embed(batch["x_t"], batch["t"])
+    assert torch.equal(out, bare)  # an untrained branch changes nothing here too
+    torch.testing.assert_close(seen[0], t_emb)
+    assert not torch.allclose(seen[0], plain)

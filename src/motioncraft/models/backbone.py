@@ -1,7 +1,7 @@
 """The MotionCraft denoiser: part encoders -> MC-Attn blocks -> (MoE) -> part decoders, predicting x_0.
 
-Control branches (stage 2) reuse the pieces: ``embed`` gives the part tokens and timestep embedding,
-``project_text`` the shared text context, ``blocks`` can be deep-copied, and ``forward`` accepts one
+Control branches (stage 2) reuse the pieces: ``prepare`` gives the part tokens, the timestep embedding and
+the shared text context, ``blocks`` can be deep-copied, and ``forward`` accepts one
 residual per block that is added to that block's input (DESIGN.md §5).
 """
 
@@ -51,6 +51,11 @@ class MotionCraftBackbone(nn.Module):
             self.moe_norm, self.moe = None, None
         self.final_norm = nn.LayerNorm(d)
         self.decoder = PartDecoder(d)
+        # built last, so the other modules draw the same initial weights with and without it; no bias: a
+        # caption-less row (classifier-free guidance's unconditional pass) adds exactly zero
+        self.text_to_time = nn.Linear(c.text_dim, c.time_embed_dim, bias=False) if c.text_in_time else None
+        if self.text_to_time is not None:  # zero-initialised: training starts from the paper's model
+            nn.init.zeros_(self.text_to_time.weight)
 
     # -- pieces a control branch reuses ---------------------------------------------------
     def embed(self, x_t: Tensor, t: Tensor | float) -> tuple[Tensor, Tensor]:
@@ -92,6 +97,29 @@ class MotionCraftBackbone(nn.Module):
                 if bool(text_mask.all()):
                     text_mask = None
         return TextContext(self.text_norm(text), text_mask)
+
+    def condition_time(self, t_emb: Tensor, context: TextContext | None) -> Tensor:
+        """The timestep embedding with the pooled caption added (``text_in_time``; else ``t_emb`` unchanged).
+
+        The pooled state is the masked mean of the context's tokens; a row without text pools to zero.
+        """
+        if self.text_to_time is None or context is None:
+            return t_emb
+        tokens = context.tokens
+        if context.mask is None:
+            pooled = tokens.mean(dim=1)
+        else:
+            weights = context.mask[..., None].to(tokens.dtype)
+            pooled = (tokens * weights).sum(dim=1) / weights.sum(dim=1).clamp(min=1.0)
+        return t_emb + self.text_to_time(pooled)
+
+    def prepare(
+        self, x_t: Tensor, t: Tensor | float, text: Tensor | None = None, text_mask: Tensor | None = None
+    ) -> tuple[Tensor, Tensor, TextContext | None]:
+        """What the blocks take: part tokens, the (text-conditioned) timestep embedding and the text context."""
+        h, t_emb = self.embed(x_t, t)
+        context = self.project_text(text, text_mask)
+        return h, self.condition_time(t_emb, context), context
 
     def decode(self, h: Tensor, frame_mask: Tensor | None = None) -> Tensor:
         """Part tokens after the last block -> ``x_0`` prediction ``(B, F, 322)`` (MoE refinement included)."""
@@ -171,8 +199,7 @@ class MotionCraftBackbone(nn.Module):
         frame_mask: Tensor | None,
         block_residuals: Sequence[Tensor | None] | None,
     ) -> Tensor:
-        h, t_emb = self.embed(x_t, t)
-        context = self.project_text(text, text_mask)
+        h, t_emb, context = self.prepare(x_t, t, text, text_mask)
         if frame_mask is not None:
             if frame_mask.shape != x_t.shape[:2]:
                 raise ValueError(f"frame_mask must be {tuple(x_t.shape[:2])}, got {tuple(frame_mask.shape)}")

@@ -93,6 +93,11 @@ class BackboneConfig:
     time_dim: int = 0
     #: "learned" (authors' code; initialised to the sinusoidal table) or fixed "sinusoidal"
     positional: PositionalEncoding = "learned"
+    #: also add the caption's pooled text state, projected, to the timestep embedding, so that every layer's
+    #: stylization sees the sentence (as MotionDiffuse does; benchmarks/RESULTS.md,
+    #: "The sentence in the timestep embedding", measures it); off = the paper's text path,
+    #: the temporal attention's text keys/values alone
+    text_in_time: bool = False
 
     def __post_init__(self) -> None:
         problems = self.problems()
@@ -133,6 +138,8 @@ class BackboneConfig:
         ):
             if getattr(self, name) not in allowed:
                 out.append(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
+        if self.text_in_time and not self.temporal_text:
+            out.append("text_in_time needs temporal_text: the pooled text state is taken from the text path")
         if self.moe_placement != "none":
             if self.num_experts < 1:
                 out.append(f"num_experts must be >= 1, got {self.num_experts}")

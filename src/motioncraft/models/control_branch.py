@@ -299,7 +299,7 @@ class ControlBranch(nn.Module):
     ) -> list[Tensor]:
         """Residuals ``[(B, F, 12, D_b)] * K`` for the backbone's first ``K`` block inputs.
 
-        ``h``/``t_emb``: the backbone's ``embed(x_t, t)``; ``context``: its ``project_text``. ``scale``
+        ``h``, ``t_emb``, ``context``: the backbone's ``prepare(x_t, t, text, text_mask)``. ``scale``
         overrides :attr:`scale`. ``active`` ``(B,)`` bool: rows where False get zero residuals (the branch
         runs on the active rows only).
         """

@@ -90,8 +90,9 @@ class ControlledModel(nn.Module):
         residuals: list[Tensor | None] = []
         if conds:
             backbone = self.base.backbone
-            h, t_emb = backbone.embed(x_t, t)
-            context = backbone.project_text(None if text is None else text.tokens, None if text is None else text.mask)
+            h, t_emb, context = backbone.prepare(
+                x_t, t, None if text is None else text.tokens, None if text is None else text.mask
+            )
             if frame_mask is not None:
                 frame_mask = frame_mask.to(device=x_t.device, dtype=torch.bool)
             residuals = self.control(

@@ -205,8 +205,7 @@ def check_zero_init(spec: ModalitySpec, backbone: Any = None, *, num_frames: int
         cond_mask[1, length // 2 :] = False
         with torch.no_grad():
             bare = net(x_t, t, text, text_mask, frame_mask)
-            h, t_emb = net.embed(x_t, t)
-            context = net.project_text(text, text_mask)
+            h, t_emb, context = net.prepare(x_t, t, text, text_mask)
             residuals = branch(h, t_emb, features, cond_mask, context=context, frame_mask=frame_mask)
             for i, r in enumerate(residuals):
                 _require(
