@@ -18,7 +18,7 @@ SHARED_DATA = REPO_ROOT.parent / "shared" / "data"
 def shared_data() -> Path:
     """``../shared/data`` next to the checkout; tests using it skip when it is absent."""
     if not SHARED_DATA.is_dir():
-        pytest.skip(f"real sample data not found at {SHARED_DATA} (team-only; see DESIGN.md §10)")
+        pytest.skip(f"real sample data not found at {SHARED_DATA} (team-only; see docs/design.md §10)")
     return SHARED_DATA
 
 

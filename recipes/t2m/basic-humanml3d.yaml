@@ -1,5 +1,5 @@
 # MotionCraft-Basic: the paper's Tiny backbone (4 layers, 12x64) on the HumanML3D subset of MC-Bench
-# Paper setting (DESIGN.md §3-4): Adam 2e-4 -> 2e-5 cosine, batch 64 per GPU, 1000-step linear schedule,
+# Paper setting (docs/design.md §3-4): Adam 2e-4 -> 2e-5 cosine, batch 64 per GPU, 1000-step linear schedule,
 # x0 prediction, 10% text dropout. The paper reports ~48 h on 8x V100; max_steps is our choice.
 # Scale out with overrides, e.g. trainer.devices=8 trainer.num_nodes=2 (DDP via Lightning).
 seed_everything: 0

@@ -3,7 +3,7 @@
 Everything that touches a motion tensor refers to these names instead of raw indices. It sits at the bottom of
 the layers (ARCHITECTURE.md) so that ``skeleton/`` can read frames and ``motion/`` can use the skeleton;
 :mod:`motioncraft.motion.layout` re-exports it under the name most of the code base imports.
-The 12 body-part tokens group the 322 values for the MC-Attn backbone; see DESIGN.md §2.
+The 12 body-part tokens group the 322 values for the MC-Attn backbone; see docs/design.md §2.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The optimised backbone against a plain, loop-per-part statement of its formulas.
 
-The reference below is written from the module docstrings (README.md "Model", DESIGN.md §3), not from
+The reference below is written from the module docstrings (README.md "Model", docs/design.md §3), not from
 the fast code: one loop per body part, one per expert, explicit masked softmax. It reads the modules'
 parameters by name, so a change of kernel, fusion or memory layout in ``motioncraft.models`` is checked
 against the same unoptimised computation, on fixed-seed models with text padding, frame padding and

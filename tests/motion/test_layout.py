@@ -1,4 +1,4 @@
-"""The MC-Bench layout against DESIGN.md §2 and against the MotionCraft authors' per-dataset statistics."""
+"""The MC-Bench layout against docs/design.md §2 and against the MotionCraft authors' per-dataset statistics."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import torch
 
 from motioncraft.motion import layout
 
-# DESIGN.md §2, table "Motion representation".
+# docs/design.md §2, table "Motion representation".
 EXPECTED_SLICES = {
     "root_orient": (0, 3),
     "pose_body": (3, 66),
@@ -22,7 +22,7 @@ EXPECTED_SLICES = {
     "betas": (312, 322),
 }
 
-# DESIGN.md §2, SMPL-X joint order (55).
+# docs/design.md §2, SMPL-X joint order (55).
 _BODY_JOINT_NAMES = (
     "pelvis left_hip right_hip spine1 left_knee right_knee spine2 left_ankle right_ankle spine3 left_foot right_foot "
     "neck left_collar right_collar head left_shoulder right_shoulder left_elbow right_elbow left_wrist right_wrist "
@@ -30,7 +30,7 @@ _BODY_JOINT_NAMES = (
 )
 SMPLX_JOINT_NAMES = _BODY_JOINT_NAMES.split() + [f"{side}_hand{i}" for side in ("left", "right") for i in range(15)]
 
-# DESIGN.md §2, "The 12 body-part tokens".
+# docs/design.md §2, "The 12 body-part tokens".
 EXPECTED_PART_JOINTS = {
     "head": (12, 15, 22),
     "spine": (3, 6, 9),
@@ -64,7 +64,7 @@ def _constant_runs(std: np.ndarray, tol: float = 1e-8) -> list[tuple[int, int]]:
 def _load_std(name: str) -> np.ndarray:
     path = STATS / f"motioncraft_{name}_std.npy"
     if not path.is_file():
-        pytest.skip(f"authors' stats not found at {path} (team-only sample data; DESIGN.md §10)")
+        pytest.skip(f"authors' stats not found at {path} (team-only sample data; docs/design.md §10)")
     std = np.load(path, allow_pickle=False)
     assert std.shape == (layout.FRAME_DIM,)
     return std

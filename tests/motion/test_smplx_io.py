@@ -163,7 +163,7 @@ def test_beat2_expressions_fill_the_expression_slot(tmp_path: Path) -> None:
 
 def test_real_beat2_file_loads() -> None:
     if not BEAT2_SAMPLE.is_file():
-        pytest.skip(f"BEAT2 sample not found at {BEAT2_SAMPLE} (team-only sample data; DESIGN.md §10)")
+        pytest.skip(f"BEAT2 sample not found at {BEAT2_SAMPLE} (team-only sample data; docs/design.md §10)")
     m = Motion.load(BEAT2_SAMPLE)
     with np.load(BEAT2_SAMPLE, allow_pickle=False) as raw:
         expressions, poses, trans = raw["expressions"], raw["poses"], raw["trans"]
@@ -445,7 +445,7 @@ def test_forced_beat2_convention_reports_missing_expressions(tmp_path: Path) -> 
 
 def test_truncated_real_beat2_file(tmp_path: Path) -> None:
     if not BEAT2_SAMPLE.is_file():
-        pytest.skip(f"BEAT2 sample not found at {BEAT2_SAMPLE} (team-only sample data; DESIGN.md §10)")
+        pytest.skip(f"BEAT2 sample not found at {BEAT2_SAMPLE} (team-only sample data; docs/design.md §10)")
     with pytest.raises(InputFileError, match="truncated or corrupt"):
         load_motion(_truncate(tmp_path, BEAT2_SAMPLE))
 

@@ -8,7 +8,7 @@ import pytest
 from motioncraft.motion import layout
 from motioncraft.skeleton import kinematic_tree as kt
 
-# DESIGN.md §2, SMPL-X joint order 0..24
+# docs/design.md §2, SMPL-X joint order 0..24
 DESIGN_BODY = [
     "pelvis",
     "left_hip",

@@ -1,6 +1,6 @@
 """Gaussian diffusion: noise schedule, forward process, posterior, respacing and the masked x0 loss.
 
-MotionCraft's network predicts ``x_0`` (DESIGN.md §4): 1000 steps, linear betas 1e-4 → 0.02.
+MotionCraft's network predicts ``x_0`` (docs/design.md §4): 1000 steps, linear betas 1e-4 → 0.02.
 The schedule is kept in float64 on the CPU and cast to the tensor's device and dtype at use.
 Indices ``t`` given to the methods are positions in *this* schedule (``0 .. num_steps-1``); for a
 respaced schedule :meth:`GaussianDiffusion.model_timesteps` maps them back to the training

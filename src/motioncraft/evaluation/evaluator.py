@@ -1,6 +1,6 @@
 """The MC-Bench text–motion retrieval evaluator: a TEMOS/TMR-style VAE on the 322-value layout.
 
-Three parts (DESIGN.md §8; Petrovich et al.'s TEMOS and TMR, which the paper's OpenTMR evaluator follows):
+Three parts (docs/design.md §8; Petrovich et al.'s TEMOS and TMR, which the paper's OpenTMR evaluator follows):
 
 * motion encoder: per frame, the normalised values with absent dims zeroed and the ``present`` mask itself
   (``2 × 322`` inputs) → Linear → two learned distribution tokens + sinusoidal positions → Transformer

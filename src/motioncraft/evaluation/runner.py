@@ -1,6 +1,6 @@
 """MC-Bench evaluation runs: generate over a test split, score every metric of the task, repeat, aggregate.
 
-:func:`evaluate` follows the protocol of DESIGN.md §8:
+:func:`evaluate` follows the protocol of docs/design.md §8:
 
 * the test items are the split's clips (T2M: each sequence's first ``max_frames`` frames, the evaluation crop
   of :class:`~motioncraft.data.windows.TextMotionWindows`) or, for a modality's task, the fixed windows of its

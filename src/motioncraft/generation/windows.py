@@ -1,4 +1,4 @@
-"""Planning windows for motions longer than the model's window (outpainting, DESIGN.md §6).
+"""Planning windows for motions longer than the model's window (outpainting, docs/design.md §6).
 
 Each window after the first starts at least ``overlap`` frames before the end of what has been
 generated and is sampled with those frames fixed (inpainting in the model's normalised space), so the

@@ -2,7 +2,7 @@
 
 Control branches (stage 2) reuse the pieces: ``prepare`` gives the part tokens, the timestep embedding and
 the shared text context, ``blocks`` can be deep-copied, and ``forward`` accepts one
-residual per block that is added to that block's input (DESIGN.md §5).
+residual per block that is added to that block's input (docs/design.md §5).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The backbone configuration: a frozen dataclass of plain values, saved as JSON/YAML with a checkpoint.
 
 The model is always rebuilt from this object, never unpickled. ``BackboneConfig.named(size)`` gives
-the paper's model sizes (DESIGN.md §3); keyword overrides change single fields.
+the paper's model sizes (docs/design.md §3); keyword overrides change single fields.
 """
 
 from __future__ import annotations

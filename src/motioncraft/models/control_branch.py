@@ -1,8 +1,8 @@
-"""Plug-and-play control branches (stage 2, DESIGN.md §5), in the way of diffusers' ControlNet.
+"""Plug-and-play control branches (stage 2, docs/design.md §5), in the way of diffusers' ControlNet.
 
 A :class:`ControlBranch` is built from a trained backbone: it deep-copies the backbone's first ``K``
 MC-Attn blocks (weights included) and owns the modality's condition encoder. The branch reads the
-same part tokens ``H`` the backbone computes from ``x_t`` (``backbone.embed``; the part encoders are
+same part tokens ``H`` the backbone computes from ``x_t`` (``backbone.prepare``; the part encoders are
 not copied, so the backbone stays untouched) plus the encoded condition, which enters through a
 zero-initialised linear ``cond_dim -> 12 * D_b`` (one projection per body part: speech should drive
 hands and head differently from legs, which a single projection broadcast to the parts could only do

@@ -1,4 +1,4 @@
-"""A stage-1 model with any set of control branches attached, as one denoiser (DESIGN.md §5).
+"""A stage-1 model with any set of control branches attached, as one denoiser (docs/design.md §5).
 
 ``ControlledModel(base, {"speech": branch, "music": other})`` predicts ``x_0`` from ``x_t``, the text and
 the conditions present in ``conds``; each branch's residuals are scaled and summed before they enter the

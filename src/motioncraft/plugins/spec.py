@@ -32,7 +32,7 @@ _REF_RE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 
 @dataclass(frozen=True)
 class BranchDefaults:
-    """Default control-branch configuration a modality ships (DESIGN.md §5)."""
+    """Default control-branch configuration a modality ships (docs/design.md §5)."""
 
     #: number of backbone blocks copied into the branch (K)
     num_blocks: int = 2

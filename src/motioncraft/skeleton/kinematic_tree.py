@@ -1,6 +1,6 @@
 """The SMPL-X 55-joint kinematic tree (names, parents, mirror map, named joint groups).
 
-Order and names follow SMPL-X (DESIGN.md §2): body 0..21, jaw 22, eyes 23-24, left-hand fingers
+Order and names follow SMPL-X (docs/design.md §2): body 0..21, jaw 22, eyes 23-24, left-hand fingers
 25..39 and right-hand fingers 40..54, each hand ordered index, middle, pinky, ring, thumb (1..3 from
 the knuckle out). SMPL-X's own names for the eyes are ``left_eye_smplhf``/``right_eye_smplhf``;
 we use ``left_eye``/``right_eye``. Left is the subject's left, i.e. +x in the SMPL-X rest frame.

@@ -1,4 +1,4 @@
-"""The text condition encoder: frozen backend → Linear → trainable Transformer layers (DESIGN.md §3).
+"""The text condition encoder: frozen backend → Linear → trainable Transformer layers (docs/design.md §3).
 
 Only the projection and the transformer layers are trained and saved; the frozen backend is
 rebuilt from :meth:`TextEncoder.config` (its registry name and arguments) when a model loads.

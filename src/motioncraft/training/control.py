@@ -1,4 +1,4 @@
-"""Stage 2: train one plug-and-play control branch on a frozen stage-1 model (DESIGN.md §5).
+"""Stage 2: train one plug-and-play control branch on a frozen stage-1 model (docs/design.md §5).
 
 ``ControlTraining(backbone="runs/t2m-tiny-synth/model", modality="speech")`` loads the stage-1 bundle,
 builds a :class:`~motioncraft.models.control_branch.ControlBranch` from the installed plugin's spec and
@@ -443,7 +443,7 @@ class ExportBranch(L.Callback):
         pl_module.export(branch_dir, model_dir, extra=extra)
 
 
-#: the schedule stage 1 uses unless its bundle records another (DESIGN.md §4)
+#: the schedule stage 1 uses unless its bundle records another (docs/design.md §4)
 DEFAULT_SCHEDULE = {"num_steps": 1000, "beta_start": 1e-4, "beta_end": 0.02}
 
 

@@ -1,4 +1,4 @@
-"""Stage 1: text-to-motion pre-training of the backbone as a LightningModule (DESIGN.md §3–§4)."""
+"""Stage 1: text-to-motion pre-training of the backbone as a LightningModule (docs/design.md §3–§4)."""
 
 from __future__ import annotations
 

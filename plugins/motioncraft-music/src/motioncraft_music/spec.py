@@ -7,7 +7,7 @@ from motioncraft_music import __version__
 
 #: the plugin API version this package was written against (the core reads 1 and 2)
 API_VERSION = 2
-#: onset envelope 1 + MFCC 20 + chroma_cens 12 + onset peak 1 + beat 1 (DESIGN.md §6)
+#: onset envelope 1 + MFCC 20 + chroma_cens 12 + onset peak 1 + beat 1 (docs/design.md §6)
 FEATURE_DIM = 35
 #: feature frames per second (hop 512 at 15,360 Hz)
 FEATURE_RATE = 30.0

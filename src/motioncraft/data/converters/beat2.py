@@ -19,7 +19,7 @@ given speaker ids (the number before the first ``_`` of an id; EMAGE trains on s
 betas, 312:322). We do the same so our statistics have the same constant values: betas are stored as the
 neutral 0 and marked absent (masked out of the loss), and the speaker's first 10 betas are kept in the
 sequence meta (``betas``) for rendering. ``--keep-betas`` stores them as data instead. Our constant values
-then differ from the authors' only by the expression-slot decision (DESIGN.md §2): our face-shape slot
+then differ from the authors' only by the expression-slot decision (docs/design.md §2): our face-shape slot
 209:309 is constant and 159:209 varies, where theirs is the other way round.
 
 **Speech features** come from the wav through the installed ``speech`` modality plugin, at its feature rate,

@@ -1,5 +1,5 @@
 """MC-Bench metrics as DDP-safe ``torchmetrics.Metric`` subclasses; each ``compute()`` returns a dict that
-includes the sample counts behind the figure (report them with it, DESIGN.md §8). :mod:`.sanity` holds the
+includes the sample counts behind the figure (report them with it, docs/design.md §8). :mod:`.sanity` holds the
 motion-sanity metrics (root travel and jitter, angular speed, jerk, foot skating, foot lift, penetration, motion energy)."""
 
 from motioncraft.evaluation.metrics.beat_alignment import (

@@ -23,7 +23,7 @@ class FaceL2(Metric):
     ``compute() -> {"face_l2", "num_values", "num_sequences"}``.
 
     The authors' evaluation copied the ground-truth face into the generated motion before scoring
-    (DESIGN.md §8). With ``check_copied`` (default) a batch whose generated expression equals the target
+    (docs/design.md §8). With ``check_copied`` (default) a batch whose generated expression equals the target
     bit for bit on every scored value of a sequence is refused with a :class:`ConfigError`: pass the model's
     own output.
     """

@@ -63,7 +63,7 @@ class FrechetDistance(Metric):
     below what the features resolve into an arbitrarily large score (without it, a std below 1e-8 counts
     as 1, i.e. a constant dimension is compared unscaled). Never z-score the two sets
     separately: that erases exactly the mean and scale differences FID measures (a flaw of the authors'
-    evaluation, DESIGN.md §8). A ``UserWarning`` is raised when a set has fewer samples than dimensions
+    evaluation, docs/design.md §8). A ``UserWarning`` is raised when a set has fewer samples than dimensions
     (singular covariance, strongly biased score): report the sample counts with the figure.
     """
 

@@ -1,5 +1,5 @@
 # Music-to-dance control branch (paper setting): frozen MotionCraft-Mix backbone, MC-Bench FineDance
-# Stage 2 (DESIGN.md §5-6): a copy of the first K = 3 blocks (authors' code for music; the paper says half),
+# Stage 2 (docs/design.md §5-6): a copy of the first K = 3 blocks (authors' code for music; the paper says half),
 # zero-initialised links, 35-dim music features, 120-frame windows stride 30, 10% condition dropout. The paper
 # gives no stage-2 optimiser settings; we reuse stage 1's (Adam 2e-4 -> 2e-5 cosine, batch 64 per GPU).
 # Needs the stage-1 model (recipe t2m/mix-mcbench) in runs/t2m-mix-mcbench/model. Writes runs/m2d-mcbench/branch.

@@ -1,5 +1,5 @@
 # Speech-to-gesture control branch (paper setting): frozen MotionCraft-Mix backbone, MC-Bench BEAT2
-# Stage 2 (DESIGN.md §5-6): a copy of the first K = 2 of the backbone's 4 blocks, zero-initialised links,
+# Stage 2 (docs/design.md §5-6): a copy of the first K = 2 of the backbone's 4 blocks, zero-initialised links,
 # 2-dim prosody features, 64-frame windows stride 64, 10% condition dropout. The paper gives no stage-2
 # optimiser settings; we reuse stage 1's (Adam 2e-4 -> 2e-5 cosine, batch 64 per GPU). max_steps is our choice.
 # Needs the stage-1 model (recipe t2m/mix-mcbench) in runs/t2m-mix-mcbench/model. Writes runs/s2g-mcbench/branch.
