@@ -12,6 +12,9 @@ model:
     min_lr: 2.0e-5
     warmup_steps: 50
     cond_dropout: 0.1
+    # the root's ground-plane step weighs 10x in the x0 loss: without it the text does not steer the root in this
+    # budget (benchmarks/RESULTS.md, "More walks, and the root's share of the loss")
+    loss_weights: {root_ground: 10}
 data:
   class_path: motioncraft.data.datamodule.MotionDataModule
   init_args:

@@ -8,10 +8,11 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from motioncraft.data.synth.actions import ACTION_NAMES
+from motioncraft.data.synth.actions import ACTION_NAMES, ACTIONS
 from motioncraft.data.synth.build import (
     DEFAULT_TEXT,
     SPLIT_CYCLE,
+    TEXT_ACTION_CYCLE,
     generate,
     text_split,
 )
@@ -52,9 +53,19 @@ def test_default_splits_cover_every_action_and_leave_enough_test_clips():
     assert counts["test"] >= 64 and counts["val"] >= 64  # R-Precision in batches of 32 needs >= 64
     assert 0.75 < counts["train"] / DEFAULT_TEXT < 0.85
     for split in ("train", "val", "test"):
-        covered = {ACTION_NAMES[i % len(ACTION_NAMES)] for i, s in enumerate(splits) if s == split}
+        covered = {TEXT_ACTION_CYCLE[i % len(TEXT_ACTION_CYCLE)] for i, s in enumerate(splits) if s == split}
         assert covered == set(ACTION_NAMES), split
     assert Counter(SPLIT_CYCLE) == {"train": 8, "val": 1, "test": 1}
+
+
+def test_walking_forward_is_the_commonest_first_action():
+    # Walking is the commonest action of real captions; with every action once, 15 training clips walked forward.
+    rng = np.random.default_rng(0)
+    forward = np.mean([ACTIONS["walk"].sample(rng).direction == "forward" for _ in range(4000)])
+    assert abs(forward - 0.5) < 0.03  # weights 3:1:1:1 over forward, backward and the two circles
+    walk_forward = TEXT_ACTION_CYCLE.count("walk") * forward
+    assert walk_forward > 1.5 * max(TEXT_ACTION_CYCLE.count(a) for a in ACTION_NAMES if a != "walk")
+    assert set(TEXT_ACTION_CYCLE) == set(ACTION_NAMES)
 
 
 def test_values_are_finite_and_neutral_where_absent(bodies, one_thread):
@@ -99,14 +110,15 @@ def test_small_build_through_the_store(tmp_path):
     from motioncraft.data.store import MotionStore
     from motioncraft.data.synth import build_synth
 
-    out = build_synth(tmp_path / "synth", num_text=56, num_speech=2, num_music=2, seed=4, progress=False)
+    num_text = 2 * len(TEXT_ACTION_CYCLE) + 1  # > 2 cycles of actions: test and val come early
+    out = build_synth(tmp_path / "synth", num_text=num_text, num_speech=2, num_music=2, seed=4, progress=False)
     store = MotionStore.open(out)
-    assert len(store) == 60
+    assert len(store) == num_text + 4
     assert store.manifest["params"]["seed"] == 4
     assert "NOT a substitute for MC-Bench" in store.manifest["description"]
     kinds = Counter(s.meta["kind"] for s in store)
-    assert kinds == {"text": 56, "speech": 2, "music": 2}
-    assert {s.split for s in store} == {"train", "val", "test"}  # > 2 x 26 actions: test and val come early
+    assert kinds == {"text": num_text, "speech": 2, "music": 2}
+    assert {s.split for s in store} == {"train", "val", "test"}
     for s in store:
         motion = store.motion(s)
         assert motion.shape == (s.num_frames, 322) and np.isfinite(motion).all()

@@ -7,7 +7,8 @@ quick start and the test suite can train and evaluate every part of MotionCraft 
 with condition-to-motion relations that are learnable and measurable:
 
 - text clips: 26 parameterised actions (side, speed, direction, amplitude, repetitions) alone or two in a
-  row, with three paraphrased captions: the first names every parameter, the others may be terse ("a person
+  row, walking four times as often as any other action and mostly forward, as in real captions, with three
+  paraphrased captions: the first names every parameter, the others may be terse ("a person
   walks forward") as people's are (:mod:`.actions`, :mod:`.captions`);
 - speech: speech-like audio whose stressed syllables carry beat gestures and head nods, with the jaw
   opening in proportion to the audio energy (:mod:`.audio`, :mod:`.gestures`);

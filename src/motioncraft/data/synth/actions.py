@@ -81,6 +81,8 @@ class ActionSpec:
     generate: ActionFn
     sides: tuple[str, ...] = ()
     directions: tuple[str, ...] = ()
+    #: relative chances of ``directions`` (equal when empty)
+    direction_weights: tuple[float, ...] = ()
     reps: tuple[int, int] = (1, 1)
     speeds: tuple[str, ...] = ("normal",)
     amplitudes: tuple[str, ...] = ("normal",)
@@ -89,10 +91,11 @@ class ActionSpec:
 
     def sample(self, rng: np.random.Generator) -> ActionParams:
         """Random parameters within this action's ranges."""
+        p = np.asarray(self.direction_weights, float) / sum(self.direction_weights) if self.direction_weights else None
         return ActionParams(
             side=str(rng.choice(self.sides)) if self.sides else None,
             speed=str(rng.choice(self.speeds)),
-            direction=str(rng.choice(self.directions)) if self.directions else None,
+            direction=str(rng.choice(self.directions, p=p)) if self.directions else None,
             amplitude=str(rng.choice(self.amplitudes)),
             reps=int(rng.integers(self.reps[0], self.reps[1] + 1)),
         )
@@ -663,6 +666,7 @@ _SPECS: tuple[ActionSpec, ...] = (
         "walk",
         walk,
         directions=("forward", "backward", "circle_left", "circle_right"),
+        direction_weights=(3.0, 1.0, 1.0, 1.0),  # most walks in real captions go forward
         reps=(2, 4),
         speeds=("slow", "normal", "fast"),
     ),

@@ -63,6 +63,12 @@ BODY_SHAPES: tuple[tuple[float, ...], ...] = (
     (0.3, -0.2, 0.8, -0.5) + (0.0,) * 6,
 )
 NUM_SPEAKERS = 6
+#: The action of text clip ``i`` is ``TEXT_ACTION_CYCLE[i % len(TEXT_ACTION_CYCLE)]``: every action once and
+#: walking three times more, walking being the commonest action of real text-motion corpora (HumanML3D,
+#: BABEL). With a walk one action in 26, and forward one of its four directions, 15 training clips walked
+#: forward: too few for the quick start's model to walk on "walks forward … and waves"
+#: (benchmarks/RESULTS.md, "More walks, and the root's share of the loss").
+TEXT_ACTION_CYCLE: tuple[str, ...] = ACTION_NAMES + ("walk",) * 3
 TEXT_PAIR_EVERY = 4  # every 4th repetition of an action is followed by a second action
 SPEECH_SECONDS = (10.0, 18.0)
 MUSIC_SECONDS = (10.0, 18.0)
@@ -100,8 +106,8 @@ def music_id(index: int) -> str:
 
 
 def text_split(index: int) -> str:
-    """The split of text clip ``index``: repetitions of each action cycle through :data:`SPLIT_CYCLE`."""
-    return SPLIT_CYCLE[(index // len(ACTION_NAMES)) % len(SPLIT_CYCLE)]
+    """The split of text clip ``index``: repetitions of :data:`TEXT_ACTION_CYCLE` cycle through :data:`SPLIT_CYCLE`."""
+    return SPLIT_CYCLE[(index // len(TEXT_ACTION_CYCLE)) % len(SPLIT_CYCLE)]
 
 
 def skeletons() -> tuple[RestSkeleton, ...]:
@@ -115,8 +121,8 @@ def text_sequences(indices: Sequence[int], seed: int, bodies: Sequence[RestSkele
     clips = []
     for i in indices:
         rng = _rng(seed, "text", i)
-        action = ACTION_NAMES[i % len(ACTION_NAMES)]
-        rep = i // len(ACTION_NAMES)
+        action = TEXT_ACTION_CYCLE[i % len(TEXT_ACTION_CYCLE)]
+        rep = i // len(TEXT_ACTION_CYCLE)
         second = None
         if rep % TEXT_PAIR_EVERY == TEXT_PAIR_EVERY - 1:
             options = followers(action)
