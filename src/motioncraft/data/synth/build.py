@@ -267,7 +267,8 @@ def build_synth(
     if sum(counts.values()) == 0:
         raise ConfigError("nothing to build: num_text, num_speech and num_music are all 0")
     extractors = {m: _extractor(m) for kind, m in _MODALITY.items() if counts[kind] > 0}
-    params = {**{f"num_{k}": v for k, v in counts.items()}, "seed": int(seed), "generator": "motioncraft.data.synth/1"}
+    # generator /2: the text clips of TEXT_ACTION_CYCLE (more walks); a partial /1 build is discarded, not resumed
+    params = {**{f"num_{k}": v for k, v in counts.items()}, "seed": int(seed), "generator": "motioncraft.data.synth/2"}
     bodies = skeletons()
     batches = [
         (kind, list(range(start, min(start + _BATCH, count))))
