@@ -2,13 +2,15 @@
 
     PYTHONPATH=plugins/motioncraft-trajectory/src python benchmarks/bench_trajectory.py \\
         --model OUT/runs/t2m/model --branch OUT/runs/trajectory-synth/branch --data OUT/data/synth \\
-        [--clips 8] [--min-travel 1.0] [--weights 1,2.5,5] [--steps 50]
+        [--clips 8] [--min-travel 1.0] [--weights 1,2.5,5] [--steps 50] [--caption TEXT]
 
 The requested path is each test clip's own root path (``motioncraft_trajectory.path.motion_path``: x, z, heading
 a frame) over its first window (at most the backbone's ``max_frames``, so one window and its canonical frame,
 exact); the first ``--clips`` test text clips travelling at least ``--min-travel`` metres are used. Each is
 generated from its caption (seed 0, DDIM ``--steps``) with text only, and with text + the path branch at each
-guidance weight of the path in ``--weights``. Per row, means over clips:
+guidance weight of the path in ``--weights``. ``--caption TEXT`` replaces every clip's caption by ``TEXT`` (a prompt
+that does not travel, e.g. "a person waves with the right hand", so that the branch alone has to make the body
+go; ``--caption ""``: no text at all). Per row, means over clips:
 
 * **path error** (m): mean ground-plane distance between the generated and the requested root path, both in the
   clip's starting frame (the plugin's ``path_error`` metric);
@@ -56,6 +58,7 @@ def main() -> None:
     parser.add_argument("--weights", default="1,2.5,5", help="guidance weights of the path to try")
     parser.add_argument("--scales", default="1", help="residual scales of the branch to try")
     parser.add_argument("--steps", type=int, default=50)
+    parser.add_argument("--caption", default=None, help='one caption for every clip instead of its own ("": no text)')
     args = parser.parse_args()
 
     import motioncraft
@@ -78,13 +81,14 @@ def main() -> None:
         requested = _local(path)
         seconds = motion.shape[0] / FPS
         common = {"seconds": seconds, "seed": 0, "steps": args.steps}
-        text_only = pipe.generate(seq.captions[0], **common)
+        caption = seq.captions[0] if args.caption is None else (args.caption or None)
+        text_only = pipe.generate(caption, **common)
         rows.setdefault("text only", []).append(score(requested, text_only.data))
         condition = Condition.from_features(NAME, path, SPEC.feature_rate)
         for scale in [float(s) for s in args.scales.split(",")]:
             for weight in [float(w) for w in args.weights.split(",")]:
                 out = pipe.generate(
-                    seq.captions[0],
+                    caption,
                     conditions={NAME: condition},
                     guidance={NAME: weight},
                     scales={NAME: scale},
@@ -92,7 +96,12 @@ def main() -> None:
                 )
                 rows.setdefault(f"text + path (w={weight:g}, scale={scale:g})", []).append(score(requested, out.data))
     wanted = [float(torch.linalg.vector_norm(_local(p)[-1])) for _, _, p in chosen]
-    print(f"{len(chosen)} test clips, requested travel {sum(wanted) / max(len(wanted), 1):.2f} m on average")
+    captions = (
+        "their own captions" if args.caption is None else f"caption {args.caption!r}" if args.caption else "no text"
+    )
+    print(
+        f"{len(chosen)} test clips ({captions}), requested travel {sum(wanted) / max(len(wanted), 1):.2f} m on average"
+    )
     print("| row | path error (m) | end error (m) | travel ratio |")
     print("|---|---|---|---|")
     summary = {}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from motioncraft.diffusion.losses import value_weights, velocity_loss
+from motioncraft.diffusion.losses import snr_weights, value_weights, velocity_loss
 from motioncraft.errors import ConfigError
 from motioncraft.motion.layout import FRAME_DIM, SLICES
 
@@ -63,3 +63,15 @@ def test_velocity_loss_ignores_masked_frames_and_values():
     frames = torch.zeros(1, 9, dtype=torch.bool)
     frames[0, :2] = True  # one difference counts
     assert float(velocity_loss(pred, target, None, frames)) == pytest.approx(1.0 / FRAME_DIM)
+
+
+def test_snr_weights_clamp_the_signal_to_noise_ratio():
+    # ᾱ = 0.5 → SNR 1; 0.9 → 9; 0.99 → 99; 0.01 → 1/99 (clamped up to 1)
+    alphas = torch.tensor([0.5, 0.9, 0.99, 0.01], dtype=torch.float64)
+    t = torch.tensor([0, 1, 2, 3, 1])
+    assert snr_weights(alphas, t, 5.0).tolist() == pytest.approx([1.0, 5.0, 5.0, 1.0, 5.0])
+    assert snr_weights(alphas, t, 50).tolist() == pytest.approx([1.0, 9.0, 50.0, 1.0, 9.0])
+    assert snr_weights(alphas, t, None) is None
+    for bad in (0.5, True, "5", -1):
+        with pytest.raises(ConfigError, match="snr_weight_max must be a number >= 1"):
+            snr_weights(alphas, t, bad)

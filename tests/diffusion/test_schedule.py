@@ -165,6 +165,19 @@ def test_masked_values_change_neither_loss_nor_gradient():
     assert not torch.equal(loss_and_grad(moved, target)[0], loss_a)
 
 
+def test_x0_loss_row_weights_make_a_weighted_mean_over_samples():
+    pred = torch.zeros(2, 3, 4)
+    target = torch.stack([torch.full((3, 4), 1.0), torch.full((3, 4), 3.0)])  # squared errors 1 and 9
+    assert x0_loss(pred, target).item() == pytest.approx(5.0)
+    assert x0_loss(pred, target, row_weights=torch.tensor([3.0, 1.0])).item() == pytest.approx((3 + 9) / 4)
+    # with value weights too: each entry weighs their product
+    weights = torch.tensor([2.0, 0.0, 0.0, 0.0])
+    both = x0_loss(pred, target, weights=weights, row_weights=torch.tensor([3.0, 1.0]))
+    assert both.item() == pytest.approx((6 * 1 + 2 * 9) / (6 + 2))
+    with pytest.raises(ValueError, match="row_weights"):
+        x0_loss(pred, target, row_weights=torch.ones(3))
+
+
 def test_x0_loss_per_sample_dim_mask_and_all_masked():
     pred, target = torch.zeros(2, 3, 4), torch.ones(2, 3, 4)
     dim_mask = torch.tensor([[True, True, False, False], [False, False, False, False]])

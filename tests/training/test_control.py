@@ -323,6 +323,22 @@ def test_velocity_loss_enters_the_branch_loss_by_default(bundle, dataset):
         module(bundle, velocity_loss_weight=-1.0)
 
 
+def test_snr_weighting_enters_the_branch_loss(bundle, dataset, monkeypatch):
+    data = MotionDataModule(str(dataset), task="s2g", window=32, stride=32, batch_size=2)
+    data.setup("fit")
+    batch = next(iter(data.train_dataloader()))
+    plain = module(bundle)
+    weighted = module(bundle, snr_weight_max=5.0)
+    weighted.load_state_dict(plain.state_dict())
+    monkeypatch.setattr(torch, "randint", lambda *a, **k: torch.tensor([10, 900]))  # SNR ≈ 455 and ≈ 0.0001
+    a = plain.diffusion_loss(batch, torch.Generator().manual_seed(0))
+    b = weighted.diffusion_loss(batch, torch.Generator().manual_seed(0))
+    torch.testing.assert_close(b["vel"], a["vel"])  # only the x0 MSE is weighted
+    assert float(b["mse"]) != pytest.approx(float(a["mse"]))
+    with pytest.raises(ConfigError, match="snr_weight_max"):
+        module(bundle, snr_weight_max=0.0)
+
+
 def test_loss_weights_price_the_named_values_of_both_terms(bundle, dataset):
     data = MotionDataModule(str(dataset), task="s2g", window=32, stride=32, batch_size=2)
     data.setup("fit")

@@ -165,6 +165,28 @@ def test_the_velocity_loss_can_be_limited_to_low_noise_rows(monkeypatch):
             tiny_module(velocity_loss_max_t=bad)
 
 
+def test_snr_weighting_counts_the_low_noise_rows_more(monkeypatch):
+    import motioncraft.training.text_to_motion as t2m
+
+    batch = clip_batch(num=2)
+    plain = tiny_module(velocity_loss_weight=0.0)
+    weighted = tiny_module(velocity_loss_weight=0.0, snr_weight_max=5.0)
+    weighted.load_state_dict(plain.state_dict())
+    seen = []
+    real_loss = t2m.x0_loss
+    monkeypatch.setattr(t2m, "x0_loss", lambda *a: seen.append(a[5]) or real_loss(*a))
+    # SNR at t = 10 is ≈ 455 (clamped to 5), at t = 900 ≈ 0.0001 (clamped to 1)
+    monkeypatch.setattr(torch, "randint", lambda *a, **k: torch.tensor([10, 900]))
+    a = float(plain.diffusion_loss(batch, torch.Generator().manual_seed(3))["mse"])
+    b = float(weighted.diffusion_loss(batch, torch.Generator().manual_seed(3))["mse"])
+    assert seen[0] is None and seen[1].tolist() == pytest.approx([5.0, 1.0])
+    assert b != pytest.approx(a)
+    assert weighted._row_weights(torch.tensor([0, 60, 999])).tolist() == pytest.approx([5.0, 5.0, 1.0])
+    for bad in (0.5, True, "5"):
+        with pytest.raises(ConfigError, match="snr_weight_max"):
+            tiny_module(snr_weight_max=bad)
+
+
 def test_exported_config_records_the_representation_and_reloads_it():
     from motioncraft.models.text_to_motion import TextToMotionModel
 

@@ -117,3 +117,19 @@ def value_weights(weights: Mapping[str, float] | None) -> Tensor | None:
                 raise ConfigError(f"unknown loss weight name {name!r}; use a slice ({known}) or a body part") from None
             out[dims] = float(w)
     return out
+
+
+def snr_weights(alphas_cumprod: Tensor, t: Tensor, cap: float | None) -> Tensor | None:
+    """Per-row x0-loss weights ``(B,)``: each row's signal-to-noise ratio ``ᾱ_t / (1 − ᾱ_t)`` clamped to ``[1, cap]``.
+
+    The plain x0 MSE prices the small noise of a low-``t`` row at almost nothing, so the network learns to pass it
+    through, and it shows as per-frame jitter of the output. Eps-prediction weighs that row by its SNR. This
+    weighting follows it down to 1 at high noise (the truncated-SNR weighting of Salimans & Ho 2022), capped at
+    ``cap`` as in Min-SNR (Hang et al. 2023). ``cap=None``: no weighting (``None``).
+    """
+    if cap is None:
+        return None
+    if isinstance(cap, bool) or not isinstance(cap, int | float) or cap < 1:
+        raise ConfigError(f"snr_weight_max must be a number >= 1 or null, got {cap!r}")
+    a = alphas_cumprod.to(t.device)[t]
+    return (a / (1 - a)).clamp(1.0, float(cap)).to(torch.float32)

@@ -192,6 +192,7 @@ def x0_loss(
     dim_mask: Tensor | None = None,
     frame_mask: Tensor | None = None,
     weights: Tensor | None = None,
+    row_weights: Tensor | None = None,
 ) -> Tensor:
     """Mean squared error over the present dims of the valid frames only.
 
@@ -199,8 +200,9 @@ def x0_loss(
     has this value, e.g. False for the face of HumanML3D); ``frame_mask`` is ``(B, F)`` (True =
     real frame, False = padding). Masked-out entries contribute neither to the loss nor to the
     gradient, whatever they hold (even NaN). The mean is over all valid entries of the batch;
-    with none valid the loss is 0. ``weights`` ``(D,)`` scales each value's squared error (a weighted
-    mean: the normaliser is the weight summed over the valid entries).
+    with none valid the loss is 0. ``weights`` ``(D,)`` scales each value's squared error and
+    ``row_weights`` ``(B,)`` each sample's (e.g. by its timestep): a weighted mean, whose normaliser is
+    the weight summed over the valid entries.
     """
     if pred.shape != target.shape or pred.dim() != 3:
         raise ValueError(f"pred and target must both be (B, F, D), got {tuple(pred.shape)} and {tuple(target.shape)}")
@@ -218,9 +220,15 @@ def x0_loss(
         valid = valid & frame_mask.to(device=pred.device, dtype=torch.bool)[..., None]
     # where(), not multiplication: a NaN/inf in a masked-out entry must not leak into loss or gradient
     squared = torch.where(valid, pred - target, torch.zeros((), dtype=pred.dtype, device=pred.device)).square()
-    if weights is None:
+    if weights is None and row_weights is None:
         return squared.sum() / valid.sum().clamp(min=1).to(pred.dtype)
-    if weights.shape != (dims,):
-        raise ValueError(f"weights must be ({dims},), got {tuple(weights.shape)}")
-    w = weights.to(device=pred.device, dtype=pred.dtype)
+    w = torch.ones((), dtype=pred.dtype, device=pred.device)
+    if weights is not None:
+        if weights.shape != (dims,):
+            raise ValueError(f"weights must be ({dims},), got {tuple(weights.shape)}")
+        w = w * weights.to(device=pred.device, dtype=pred.dtype)
+    if row_weights is not None:
+        if row_weights.shape != (batch,):
+            raise ValueError(f"row_weights must be ({batch},), got {tuple(row_weights.shape)}")
+        w = w * row_weights.to(device=pred.device, dtype=pred.dtype)[:, None, None]
     return (squared * w).sum() / (valid.to(pred.dtype) * w).sum().clamp(min=1e-12)

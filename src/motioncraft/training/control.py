@@ -51,7 +51,7 @@ from torch import Tensor, nn
 from motioncraft.checkpoints import load_model, read_bundle_config, save_model, state_fingerprint
 from motioncraft.checkpoints.branch import save_branch
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
-from motioncraft.diffusion.losses import value_weights, velocity_loss
+from motioncraft.diffusion.losses import snr_weights, value_weights, velocity_loss
 from motioncraft.errors import ConfigError
 from motioncraft.models.control_branch import BRIDGES, ControlBranch
 from motioncraft.models.controlled import ControlledModel
@@ -116,6 +116,8 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         loss_weights, velocity_loss_weights: ``{slice or part name: weight}`` multiplying the named values' terms
             of the x0 MSE and of the velocity loss (default: none), for a control that drives a few of the 322
             values (a root path drives the 3 of ``trans``; benchmarks/RESULTS.md, "Trajectory control branch").
+        snr_weight_max: weigh each row's x0 MSE by its timestep's SNR clamped to ``[1, snr_weight_max]``
+            (:func:`~motioncraft.diffusion.losses.snr_weights`; default ``None``: every row 1).
     """
 
     data_mean: Tensor
@@ -147,10 +149,12 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         velocity_loss_weight: float = 1.0,
         loss_weights: dict[str, float] | None = None,
         velocity_loss_weights: dict[str, float] | None = None,
+        snr_weight_max: float | None = None,
         *,
         _registry: Registry | None = None,
     ):
         super().__init__()
+        snr_weights(torch.zeros(1), torch.zeros(1, dtype=torch.long), snr_weight_max)  # ConfigError when invalid
         if velocity_loss_weight < 0:
             raise ConfigError(f"velocity_loss_weight must be >= 0, got {velocity_loss_weight}")
         if unfreeze in RENAMED_UNFREEZE:
@@ -332,7 +336,8 @@ class ControlTraining(SeededSteps, DiffusionTraining):
             conds,
             active={modality: keep_c},
         )
-        mse = x0_loss(pred, x0, batch["present"], batch["frame_mask"], self.loss_weights)
+        rows = snr_weights(self.diffusion.alphas_cumprod, t, self.hparams.get("snr_weight_max"))
+        mse = x0_loss(pred, x0, batch["present"], batch["frame_mask"], self.loss_weights, rows)
         aux = self.branch.aux_loss
         if self.hparams.unfreeze != "none":
             aux = aux + self.model.base.backbone.aux_loss.to(aux.device)

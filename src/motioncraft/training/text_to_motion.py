@@ -12,6 +12,7 @@ from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
 from motioncraft.diffusion.losses import (
     DEFAULT_VELOCITY_LOSS_WEIGHTS,
     foot_contact_loss,
+    snr_weights,
     value_weights,
     velocity_loss,
 )
@@ -71,6 +72,10 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
     10x, measured in benchmarks/RESULTS.md), ``{}`` weighs every value 1;
     ``velocity_loss_max_t`` (default 500, measured in benchmarks/RESULTS.md) limits that term to the rows noised
     below that timestep (the others add 0 to it; ``None``: every row);
+    ``snr_weight_max`` (default ``None``: every row weighs 1, the paper's loss) weighs the x0 MSE of a row noised at
+    ``t`` by its signal-to-noise ratio ``ᾱ_t / (1 − ᾱ_t)`` clamped to ``[1, snr_weight_max]``: the low-noise rows,
+    whose small noise the plain x0 loss barely prices, count up to that much more (the truncated-SNR weighting of
+    Salimans & Ho 2022, capped as in Min-SNR, Hang et al. 2023).
     ``foot_contact_loss_weight`` adds MDM's foot-contact term (:func:`~motioncraft.diffusion.losses.foot_contact_loss`:
     the predicted feet's squared speed where the real feet are planted, through forward kinematics of the
     decoded windows on the neutral body).
@@ -113,9 +118,11 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         velocity_loss_weights: dict[str, float] | None = None,
         foot_contact_loss_weight: float = 0.0,
         loss_weights: dict[str, float] | None = None,
+        snr_weight_max: float | None = None,
         text_backend_options: dict[str, Any] | None = None,
     ):
         super().__init__()
+        snr_weights(torch.zeros(1), torch.zeros(1, dtype=torch.long), snr_weight_max)  # ConfigError when invalid
         if velocity_loss_weight < 0:
             raise ConfigError(f"velocity_loss_weight must be >= 0, got {velocity_loss_weight}")
         if foot_contact_loss_weight < 0:
@@ -205,7 +212,7 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
             captions = [c if k else None for c, k in zip(captions, keep, strict=True)]
         text = self.model.encode_text(captions)
         pred = self.model(x_t, self.diffusion.model_timesteps(t), text, batch["frame_mask"])
-        mse = x0_loss(pred, x0, batch["present"], batch["frame_mask"], self.loss_weights)
+        mse = x0_loss(pred, x0, batch["present"], batch["frame_mask"], self.loss_weights, self._row_weights(t))
         aux = self.model.backbone.aux_loss
         loss = mse + self.hparams.aux_loss_weight * aux
         out = {"mse": mse, "aux": aux}
@@ -216,6 +223,9 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
             out["foot"] = self._foot_contact_loss(pred, x0, batch["frame_mask"])
             loss = loss + self.hparams.foot_contact_loss_weight * out["foot"]
         return {"loss": loss, **out}
+
+    def _row_weights(self, t: Tensor) -> Tensor | None:
+        return snr_weights(self.diffusion.alphas_cumprod, t, self.hparams.get("snr_weight_max"))
 
     def _foot_contact_loss(self, pred: Tensor, x0: Tensor, frame_mask: Tensor) -> Tensor:
         # both windows decoded in the same frame (the window's own), so their foot speeds compare

@@ -35,7 +35,8 @@ SPEC = ModalitySpec(
     metric_refs=("motioncraft_trajectory.metrics:RootPathError",),
     title="Trajectory-to-Motion",
     input_suffixes=(".csv", ".npy"),
-    # the path moves the whole body: no local parts to unfreeze. Guidance 6, not the core's 2.5: at 2.5 the recipe's
-    # branch covers 61 % of the requested distance, at 6 84 % (benchmarks/RESULTS.md, "Trajectory control branch")
+    # the path moves the whole body: no local parts to unfreeze. Guidance 6, not the core's 2.5: beside a prompt that
+    # does not walk, the recipe's branch covers 38 % of the requested distance at 2.5 and 85 % at 6
+    # (benchmarks/RESULTS.md, "Trajectory control branch", "On the walking backbone")
     branch=BranchDefaults(num_blocks=2, cond_dim=128, guidance=6.0),
 )
