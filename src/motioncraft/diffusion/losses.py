@@ -119,17 +119,24 @@ def value_weights(weights: Mapping[str, float] | None) -> Tensor | None:
     return out
 
 
+def snr_weight_cap(cap: float | None) -> float | None:
+    """``cap`` of :func:`snr_weights` checked: a number >= 1, or ``None`` (no weighting)."""
+    if cap is not None and (isinstance(cap, bool) or not isinstance(cap, int | float) or cap < 1):
+        raise ConfigError(f"snr_weight_max must be a number >= 1 or null, got {cap!r}")
+    return None if cap is None else float(cap)
+
+
 def snr_weights(alphas_cumprod: Tensor, t: Tensor, cap: float | None) -> Tensor | None:
     """Per-row x0-loss weights ``(B,)``: each row's signal-to-noise ratio ``ᾱ_t / (1 − ᾱ_t)`` clamped to ``[1, cap]``.
 
-    The plain x0 MSE prices the small noise of a low-``t`` row at almost nothing, so the network learns to pass it
-    through, and it shows as per-frame jitter of the output. Eps-prediction weighs that row by its SNR. This
-    weighting follows it down to 1 at high noise (the truncated-SNR weighting of Salimans & Ho 2022), capped at
-    ``cap`` as in Min-SNR (Hang et al. 2023). ``cap=None``: no weighting (``None``).
+    The plain x0 MSE prices the small noise left in a low-``t`` row at almost nothing; eps-prediction weighs that
+    row by its SNR. This weighting follows eps-prediction down to 1 at high noise (the truncated-SNR weighting of
+    Salimans & Ho 2022), capped at ``cap`` as in Min-SNR (Hang et al. 2023). On the synthetic set it stills a
+    speaker's root but costs the text task (benchmarks/RESULTS.md, "Where the speaker's bob comes from").
+    ``cap=None``: no weighting (``None``).
     """
+    cap = snr_weight_cap(cap)
     if cap is None:
         return None
-    if isinstance(cap, bool) or not isinstance(cap, int | float) or cap < 1:
-        raise ConfigError(f"snr_weight_max must be a number >= 1 or null, got {cap!r}")
     a = alphas_cumprod.to(t.device)[t]
-    return (a / (1 - a)).clamp(1.0, float(cap)).to(torch.float32)
+    return (a / (1 - a)).clamp(1.0, cap).to(torch.float32)

@@ -51,7 +51,7 @@ from torch import Tensor, nn
 from motioncraft.checkpoints import load_model, read_bundle_config, save_model, state_fingerprint
 from motioncraft.checkpoints.branch import save_branch
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
-from motioncraft.diffusion.losses import snr_weights, value_weights, velocity_loss
+from motioncraft.diffusion.losses import snr_weight_cap, snr_weights, value_weights, velocity_loss
 from motioncraft.errors import ConfigError
 from motioncraft.models.control_branch import BRIDGES, ControlBranch
 from motioncraft.models.controlled import ControlledModel
@@ -154,7 +154,7 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         _registry: Registry | None = None,
     ):
         super().__init__()
-        snr_weights(torch.zeros(1), torch.zeros(1, dtype=torch.long), snr_weight_max)  # ConfigError when invalid
+        snr_weight_cap(snr_weight_max)
         if velocity_loss_weight < 0:
             raise ConfigError(f"velocity_loss_weight must be >= 0, got {velocity_loss_weight}")
         if unfreeze in RENAMED_UNFREEZE:

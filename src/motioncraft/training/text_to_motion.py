@@ -12,6 +12,7 @@ from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
 from motioncraft.diffusion.losses import (
     DEFAULT_VELOCITY_LOSS_WEIGHTS,
     foot_contact_loss,
+    snr_weight_cap,
     snr_weights,
     value_weights,
     velocity_loss,
@@ -122,7 +123,7 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         text_backend_options: dict[str, Any] | None = None,
     ):
         super().__init__()
-        snr_weights(torch.zeros(1), torch.zeros(1, dtype=torch.long), snr_weight_max)  # ConfigError when invalid
+        snr_weight_cap(snr_weight_max)
         if velocity_loss_weight < 0:
             raise ConfigError(f"velocity_loss_weight must be >= 0, got {velocity_loss_weight}")
         if foot_contact_loss_weight < 0:
