@@ -5,7 +5,7 @@
 Each prompt is generated for ``--seconds`` with seeds ``0..N-1`` (50 DDIM steps, the default guidance) and
 scored with the metrics of ``motioncraft eval`` (:mod:`motioncraft.evaluation.metrics.sanity`): root travel
 (m, first to last frame on the ground plane), root step (cm/frame, 3-D), and its vertical part, root bob
-(cm/frame). The default prompts are the quick start's walk prompt, paraphrases of it with and without the
+(cm/frame), and the body joints' mean angular speed (rad/s). The default prompts are the quick start's walk prompt, paraphrases of it with and without the
 step count every synthetic walking caption names, and two that should not travel (benchmarks/RESULTS.md,
 "Why the walker does not walk: the words").
 """
@@ -39,13 +39,15 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args()
 
-    from motioncraft.evaluation.metrics.sanity import root_bobs, root_steps, root_travel
+    from motioncraft.evaluation.metrics.sanity import body_angular_speeds, root_bobs, root_steps, root_travel
     from motioncraft.generation.pipeline import MotionCraft
 
     pipeline = MotionCraft.load(args.model, [], device=args.device)
     print(f"# Root travel per phrasing: `{args.model}`, {args.seconds:g} s, seeds 0-{args.seeds - 1}\n")
-    print("| prompt | root travel (m), mean | per seed | root step (cm/frame) | root bob (cm/frame) |")
-    print("|:--|--:|:--|--:|--:|")
+    print(
+        "| prompt | root travel (m), mean | per seed | root step (cm/frame) | root bob (cm/frame) | body ang. speed (rad/s) |"
+    )
+    print("|:--|--:|:--|--:|--:|--:|")
     for prompt in args.prompts or PROMPTS:
         motions = torch.stack(
             [
@@ -56,8 +58,9 @@ def main() -> None:
         travel = root_travel(motions)
         step = root_steps(motions)[0].mean() * 100
         bob = root_bobs(motions)[0].mean() * 100
+        angular = body_angular_speeds(motions)[0].mean()
         seeds = ", ".join(f"{v:.2f}" for v in travel.tolist())
-        print(f"| {prompt} | {travel.mean():.2f} | {seeds} | {step:.3f} | {bob:.3f} |", flush=True)
+        print(f"| {prompt} | {travel.mean():.2f} | {seeds} | {step:.3f} | {bob:.3f} | {angular:.3f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,9 @@ model:
     # the root's ground-plane step weighs 10x in the x0 loss: without it the text does not steer the root in this
     # budget (benchmarks/RESULTS.md, "More walks, and the root's share of the loss")
     loss_weights: {root_ground: 10}
+    # the root height normalised by 5 cm instead of its 10 cm spread between clips: the denoiser resolves it at a
+    # higher signal-to-noise ratio, and speakers stop bobbing (benchmarks/RESULTS.md, "The root height's scale")
+    root_height_std: 0.05
 data:
   class_path: motioncraft.data.datamodule.MotionDataModule
   init_args:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from motioncraft.data.model_stats import STEP_STD_FLOOR, representation_stats
+from motioncraft.data.model_stats import STEP_STD_FLOOR, representation_stats, with_height_std
 from motioncraft.data.store import DatasetWriter, MotionStore
 from motioncraft.motion.representation import CHANGED_DIMS, MotionRepresentation
 
@@ -73,3 +73,14 @@ def test_zero_mean_steps_leave_an_absolute_root_alone(tmp_path):
     zero = representation_stats([store], rep, store.stats, window=60, zero_mean_steps=True)
     np.testing.assert_array_equal(zero.mean, plain.mean)
     np.testing.assert_array_equal(zero.std, plain.std)
+
+
+def test_with_height_std_replaces_the_height_spread_only(tmp_path):
+    store = _walkers(tmp_path / "d")
+    plain = representation_stats([store], MotionRepresentation(canonical=True, root="velocity"), store.stats, window=60)
+    scaled = with_height_std(plain, 0.02)
+    assert scaled.std[310] == np.float32(0.02) and plain.std[310] != np.float32(0.02)
+    keep = np.setdiff1d(np.arange(322), [310])
+    np.testing.assert_array_equal(scaled.std[keep], plain.std[keep])
+    np.testing.assert_array_equal(scaled.mean, plain.mean)
+    np.testing.assert_array_equal(scaled.var, plain.var)

@@ -365,3 +365,19 @@ def test_loss_weights_price_the_named_values_of_both_terms(bundle, dataset):
     assert mse[11.0] == pytest.approx((mse[1.0] + 10 * a_mt) / (1 + 10 * a), rel=1e-4)
     with pytest.raises(ConfigError, match="unknown loss weight name 'tail'"):
         module(bundle, loss_weights={"tail": 2.0})
+
+
+def test_the_backbones_height_loss_scale_reaches_the_branch_loss(bundle, tmp_path):
+    """A backbone trained with root_height_std records its height scale; the branch prices its height the same."""
+    scaled = save_model(load_model(bundle), tmp_path / "model", extra={"training": {"height_loss_scale": 0.25}})
+    plain = module(bundle, loss_weights={"trans": 30.0})
+    mod = module(scaled, loss_weights={"trans": 30.0})
+    assert plain.height_loss_scale == 1.0 and mod.height_loss_scale == 0.25
+    assert float(mod.loss_weights[310]) == pytest.approx(7.5) and float(plain.loss_weights[310]) == 30.0
+    assert float(mod.loss_weights[309]) == float(mod.loss_weights[311]) == 30.0
+    # the velocity term had no weights: all 1, the height's scaled
+    assert plain.velocity_weights is None
+    assert float(mod.velocity_weights[310]) == pytest.approx(0.25) and float(mod.velocity_weights.sum()) == 321.25
+    bad = save_model(load_model(bundle), tmp_path / "bad", extra={"training": {"height_loss_scale": -1}})
+    with pytest.raises(ConfigError, match="height_loss_scale"):
+        module(bad)

@@ -252,3 +252,13 @@ def test_the_loss_adds_the_velocity_term_between_prediction_and_target(teacher, 
     assert "vel" not in a and float(c["vel"]) > 0
     assert float(c["mse"]) == pytest.approx(float(a["mse"]), rel=1e-5)
     assert float(c["loss"]) == pytest.approx(float(c["mse"] + 0.01 * c["aux"] + 2.0 * c["vel"]), rel=1e-5)
+
+
+def test_a_teachers_height_loss_scale_prices_the_students_height_and_is_passed_on(teacher, tmp_path):
+    from motioncraft.checkpoints import load_model
+
+    scaled = save_model(load_model(teacher), tmp_path / "teacher", extra={"training": {"height_loss_scale": 0.25}})
+    plain, mod = ConsistencyDistillation(str(teacher)), ConsistencyDistillation(str(scaled))
+    assert plain.loss_weights is None and plain.height_loss_scale == 1.0
+    assert mod.height_loss_scale == 0.25 and float(mod.loss_weights[310]) == 0.25
+    assert float(mod.loss_weights.sum()) == pytest.approx(321.25)

@@ -318,6 +318,47 @@ def test_zero_mean_steps_reach_the_model_statistics(tiny_dataset, tmp_path, zero
     assert module.hparams.zero_mean_steps is zero
 
 
+def test_root_height_std_reaches_the_model_statistics(tiny_dataset, tmp_path):
+    from motioncraft.data.datamodule import MotionDataModule
+
+    from .conftest import quick_trainer
+
+    plain = tiny_module(loss_weights={"trans": 2.0})
+    module = tiny_module(loss_weights={"trans": 2.0}, root_height_std=0.025)
+    data = MotionDataModule(str(tiny_dataset), task="t2m", batch_size=2, min_frames=8, max_frames=32)
+    quick_trainer(tmp_path / "a", 1, []).fit(plain, datamodule=data)
+    from motioncraft.checkpoints import read_bundle_config
+    from motioncraft.training import ExportModel
+
+    trainer = quick_trainer(tmp_path / "b", 1, [ExportModel(str(tmp_path / "model"))])
+    trainer.fit(module, datamodule=data)
+    measured = float(plain.model.std[310])
+    assert float(module.model.std[310]) == pytest.approx(0.025) and measured != pytest.approx(0.025)
+    # the height's loss terms are scaled by (0.025 / measured)^2: a centimetre of height costs what it did
+    scale = (0.025 / measured) ** 2
+    assert float(module.loss_weights[310]) == pytest.approx(2.0 * scale)
+    assert float(module.velocity_weights[310]) == pytest.approx(float(plain.velocity_weights[310]) * scale)
+    others = [i for i in range(322) if i != 310]
+    assert torch.equal(module.loss_weights[others], plain.loss_weights[others])
+    # the bundle records the scale for the branches trained on it
+    assert read_bundle_config(tmp_path / "model")[1]["training"]["height_loss_scale"] == pytest.approx(scale)
+    # scaling again (a resumed fit runs setup, then restores the checkpoint's scale) gives the same weights
+    before = module.loss_weights.clone()
+    module._scale_height_loss(scale)
+    assert torch.equal(module.loss_weights, before)
+    # a resumed run scales them the same (the checkpoint carries the scale)
+    path = tmp_path / "c.ckpt"
+    trainer.save_checkpoint(path)
+    from motioncraft.training import TextToMotionTraining
+
+    resumed = TextToMotionTraining.load_from_checkpoint(path)
+    assert torch.equal(resumed.loss_weights, module.loss_weights)
+    assert torch.equal(resumed.velocity_weights, module.velocity_weights)
+    for bad in (0.0, -0.1, "0.03"):
+        with pytest.raises(ConfigError, match="root_height_std"):
+            tiny_module(root_height_std=bad)
+
+
 def test_velocity_loss_weights_enter_the_velocity_term():
     batch = clip_batch(num=2)
     plain = tiny_module(velocity_loss_weight=1.0, velocity_loss_max_t=None, velocity_loss_weights={})

@@ -9,6 +9,7 @@ dataset's statistics exactly.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -77,3 +78,16 @@ def representation_stats(
     return Stats(
         mean=mean, std=std, var=var, count=count, num_frames=base.num_frames, split=base.split, std_floor=base.std_floor
     )
+
+
+def with_height_std(stats: Stats, height_std: float) -> Stats:
+    """``stats`` with the root height's std replaced by ``height_std`` (metres), every other value unchanged.
+
+    A dataset's measured height spread is mostly how heights differ between clips (bodies, sitting, lying), not
+    how one clip's height moves (``TextToMotionTraining(root_height_std=...)``).
+    """
+    from motioncraft.motion.representation import HEIGHT_DIM
+
+    std = stats.std.copy()
+    std[HEIGHT_DIM] = np.float32(height_std)
+    return dataclasses.replace(stats, std=std)

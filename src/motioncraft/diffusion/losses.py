@@ -119,6 +119,20 @@ def value_weights(weights: Mapping[str, float] | None) -> Tensor | None:
     return out
 
 
+def scale_height_weight(weights: Tensor | None, scale: float) -> Tensor | None:
+    """Per-value loss ``weights`` (``(322,)``, or ``None`` for all 1) with the root height's weight times ``scale``.
+
+    A backbone trained with ``root_height_std`` normalises the height by a smaller spread than the measured one, so a
+    centimetre of height is more normalised units; its loss terms are scaled by ``(root_height_std / measured)²``
+    to price that centimetre as before (the exported bundle records the scale as ``training.height_loss_scale``).
+    """
+    if scale == 1.0:
+        return weights
+    out = torch.ones(FRAME_DIM) if weights is None else weights.clone()
+    out[list(TRANS_PARTS["root_height"])] *= scale
+    return out
+
+
 def snr_weight_cap(cap: float | None) -> float | None:
     """``cap`` of :func:`snr_weights` checked: a number >= 1, or ``None`` (no weighting)."""
     if cap is not None and (isinstance(cap, bool) or not isinstance(cap, int | float) or cap < 1):

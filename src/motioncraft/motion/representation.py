@@ -43,6 +43,8 @@ _TRANS = SLICES["trans"]
 CHANGED_DIMS: tuple[int, ...] = (*range(_ORIENT.start, _ORIENT.stop), *range(_TRANS.start, _TRANS.stop))
 #: model values holding ground-plane root steps under ``root="velocity"`` (x and z of the translation slot)
 STEP_DIMS: tuple[int, ...] = (_TRANS.start, _TRANS.start + 2)
+#: the model value holding the root height (absolute under every encoding)
+HEIGHT_DIM: int = _TRANS.start + 1
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,9 @@ class ExportModel(L.Callback):
                 "beta_start": float(h["beta_start"]),
                 "beta_end": float(h["beta_end"]),
             }
+        height_loss_scale = getattr(pl_module, "height_loss_scale", 1.0)
+        if height_loss_scale != 1.0:  # what a branch trained on this backbone prices its height by (root_height_std)
+            extra["training"]["height_loss_scale"] = float(height_loss_scale)
         datamodule = getattr(trainer, "datamodule", None)
         if datamodule is not None and getattr(datamodule, "data_dirs", None):
             extra["training"]["data"] = [str(d) for d in datamodule.data_dirs]

@@ -51,7 +51,13 @@ from torch import Tensor, nn
 from motioncraft.checkpoints import load_model, read_bundle_config, save_model, state_fingerprint
 from motioncraft.checkpoints.branch import save_branch
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
-from motioncraft.diffusion.losses import snr_weight_cap, snr_weights, value_weights, velocity_loss
+from motioncraft.diffusion.losses import (
+    scale_height_weight,
+    snr_weight_cap,
+    snr_weights,
+    value_weights,
+    velocity_loss,
+)
 from motioncraft.errors import ConfigError
 from motioncraft.models.control_branch import BRIDGES, ControlBranch
 from motioncraft.models.controlled import ControlledModel
@@ -116,6 +122,8 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         loss_weights, velocity_loss_weights: ``{slice or part name: weight}`` multiplying the named values' terms
             of the x0 MSE and of the velocity loss (default: none), for a control that drives a few of the 322
             values (a root path drives the 3 of ``trans``; benchmarks/RESULTS.md, "Trajectory control branch").
+            On a backbone trained with ``root_height_std`` the height's weight in both is multiplied by the scale
+            its bundle records (``training.height_loss_scale``), as the backbone's own were.
         snr_weight_max: weigh each row's x0 MSE by its timestep's SNR clamped to ``[1, snr_weight_max]``
             (:func:`~motioncraft.diffusion.losses.snr_weights`; default ``None``: every row 1).
     """
@@ -192,8 +200,12 @@ class ControlTraining(SeededSteps, DiffusionTraining):
         # the stage-2 dataset's statistics (batches arrive normalised with them); set in setup()
         self.register_buffer("data_mean", torch.zeros(FRAME_DIM), persistent=False)
         self.register_buffer("data_std", torch.ones(FRAME_DIM), persistent=False)
-        self.register_buffer("loss_weights", value_weights(loss_weights), persistent=False)
-        self.register_buffer("velocity_weights", value_weights(velocity_loss_weights), persistent=False)
+        # a backbone trained with root_height_std records how its height terms were scaled; the branch's are the same
+        self.height_loss_scale = stage1_height_loss_scale(backbone)
+        for name, weights in (("loss_weights", loss_weights), ("velocity_weights", velocity_loss_weights)):
+            self.register_buffer(
+                name, scale_height_weight(value_weights(weights), self.height_loss_scale), persistent=False
+            )
         self._renormalize = False
         self._feature_stats_installed = False
         self._freeze()
@@ -472,6 +484,16 @@ def stage1_schedule(
             )
         out[key] = type(default)(value if value is not None else saved if saved is not None else default)
     return out
+
+
+def stage1_height_loss_scale(backbone: str | Path) -> float:
+    """The factor the backbone's training scaled its root-height loss terms by (``root_height_std``; 1 if none)."""
+    folder, config = read_bundle_config(backbone)
+    training = config.get("training")
+    scale = training.get("height_loss_scale", 1.0) if isinstance(training, dict) else 1.0
+    if isinstance(scale, bool) or not isinstance(scale, int | float) or not scale > 0:
+        raise ConfigError(f"training.height_loss_scale must be a positive number, got {scale!r}", path=folder)
+    return float(scale)
 
 
 def feature_statistics(stores: Any, modality: str, split: str = "train") -> tuple[np.ndarray, np.ndarray]:

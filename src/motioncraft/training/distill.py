@@ -37,10 +37,10 @@ from motioncraft.checkpoints import load_model, read_bundle_config, state_finger
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
 from motioncraft.diffusion.consistency import CONSISTENCY_GRID, consistency_grid
 from motioncraft.diffusion.guidance import motioncraft_guidance_schedule
-from motioncraft.diffusion.losses import velocity_loss
+from motioncraft.diffusion.losses import scale_height_weight, velocity_loss
 from motioncraft.errors import ConfigError
 from motioncraft.motion.layout import FRAME_DIM
-from motioncraft.training.control import stage1_schedule
+from motioncraft.training.control import stage1_height_loss_scale, stage1_schedule
 from motioncraft.training.diffusion import DiffusionTraining, batch_captions
 from motioncraft.training.text_to_motion import SeededSteps
 
@@ -71,6 +71,7 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
 
     data_mean: Tensor
     data_std: Tensor
+    loss_weights: Tensor | None
     grid: Tensor
 
     def __init__(
@@ -118,6 +119,9 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
         self.register_buffer("grid", torch.tensor(consistency_grid(self.diffusion.num_steps)), persistent=False)
         self.register_buffer("data_mean", torch.zeros(FRAME_DIM), persistent=False)
         self.register_buffer("data_std", torch.ones(FRAME_DIM), persistent=False)
+        # a teacher trained with root_height_std priced its height by this scale; the student's loss does the same
+        self.height_loss_scale = stage1_height_loss_scale(folder)
+        self.register_buffer("loss_weights", scale_height_weight(None, self.height_loss_scale), persistent=False)
         self.train()
 
     def train(self, mode: bool = True) -> ConsistencyDistillation:
@@ -193,11 +197,11 @@ class ConsistencyDistillation(SeededSteps, DiffusionTraining):
         frame_mask = batch["frame_mask"]
         target, t = self.consistency_target(x_t, n, captions, frame_mask)
         pred = self.model(x_t, t, self.model.encode_text(captions), frame_mask)
-        mse = x0_loss(pred, target, batch["present"], frame_mask)
+        mse = x0_loss(pred, target, batch["present"], frame_mask, self.loss_weights)
         aux = self.model.backbone.aux_loss
         out = {"loss": mse + self.hparams.aux_loss_weight * aux, "mse": mse, "aux": aux}
         if self.hparams.velocity_loss_weight > 0:
-            out["vel"] = velocity_loss(pred, target, batch["present"], frame_mask)
+            out["vel"] = velocity_loss(pred, target, batch["present"], frame_mask, self.loss_weights)
             out["loss"] = out["loss"] + self.hparams.velocity_loss_weight * out["vel"]
         return out
 

@@ -12,6 +12,7 @@ from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
 from motioncraft.diffusion.losses import (
     DEFAULT_VELOCITY_LOSS_WEIGHTS,
     foot_contact_loss,
+    scale_height_weight,
     snr_weight_cap,
     snr_weights,
     value_weights,
@@ -21,7 +22,7 @@ from motioncraft.errors import ConfigError
 from motioncraft.models.config import BackboneConfig, SizeName
 from motioncraft.models.text_to_motion import TextToMotionModel
 from motioncraft.motion.layout import FRAME_DIM
-from motioncraft.motion.representation import Anchor, MotionRepresentation, RootEncoding
+from motioncraft.motion.representation import HEIGHT_DIM, Anchor, MotionRepresentation, RootEncoding
 from motioncraft.skeleton.contact import CONTACT_JOINTS, foot_contacts
 from motioncraft.skeleton.fk import joint_positions
 from motioncraft.training.diffusion import (
@@ -77,6 +78,13 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
     ``t`` by its signal-to-noise ratio ``ᾱ_t / (1 − ᾱ_t)`` clamped to ``[1, snr_weight_max]``: the low-noise rows,
     whose small noise the plain x0 loss barely prices, count up to that much more (the truncated-SNR weighting of
     Salimans & Ho 2022, capped as in Min-SNR, Hang et al. 2023).
+    ``root_height_std`` (metres; default ``None``: the measured spread) sets the scale the root height is normalised
+    by. The measured spread over a dataset is mostly how heights differ between clips (bodies, sitting, lying),
+    10 cm on the synthetic set, while a clip's own height moves by millimetres a frame; a smaller scale gives the
+    height a higher signal-to-noise ratio at every diffusion step, so the denoiser's per-frame error in it is
+    fewer millimetres (benchmarks/RESULTS.md, "The root height's scale"). The height's loss weights are multiplied by
+    ``(root_height_std / measured)²``, so that the loss prices a centimetre of height as before; the exported bundle
+    records that factor as ``training.height_loss_scale`` and branches trained on it scale their own by it.
     ``foot_contact_loss_weight`` adds MDM's foot-contact term (:func:`~motioncraft.diffusion.losses.foot_contact_loss`:
     the predicted feet's squared speed where the real feet are planted, through forward kinematics of the
     decoded windows on the neutral body).
@@ -120,6 +128,7 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         foot_contact_loss_weight: float = 0.0,
         loss_weights: dict[str, float] | None = None,
         snr_weight_max: float | None = None,
+        root_height_std: float | None = None,
         text_backend_options: dict[str, Any] | None = None,
     ):
         super().__init__()
@@ -134,6 +143,8 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
             raise ConfigError(
                 f"velocity_loss_max_t must be a timestep in 1..{diffusion_steps} or null, got {velocity_loss_max_t!r}"
             )
+        if root_height_std is not None and not (isinstance(root_height_std, int | float) and root_height_std > 0):
+            raise ConfigError(f"root_height_std must be a positive number of metres or null, got {root_height_std!r}")
         if not 0.0 <= cond_dropout < 1.0:
             raise ConfigError(f"cond_dropout must be in [0, 1), got {cond_dropout}")
         if lr <= 0 or min_lr < 0 or min_lr > lr:
@@ -154,15 +165,20 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         self.model = TextToMotionModel(config, text, representation)
         self.diffusion = GaussianDiffusion(**schedule)
         self.zero_mean_steps = bool(zero_mean_steps)
-        weights = value_weights(loss_weights)
-        self.register_buffer("loss_weights", weights, persistent=False)
         if velocity_loss_weights is None:
             velocity_loss_weights = dict(DEFAULT_VELOCITY_LOSS_WEIGHTS)
-        self.register_buffer("velocity_weights", value_weights(velocity_loss_weights), persistent=False)
+        #: the recipe's weights, before any height scale (root_height_std) multiplies them
+        self._recipe_weights = {
+            "loss_weights": value_weights(loss_weights),
+            "velocity_weights": value_weights(velocity_loss_weights),
+        }
+        for name, weights in self._recipe_weights.items():
+            self.register_buffer(name, weights, persistent=False)
         # the dataset's statistics (batches arrive normalised with them); set in setup()
         self.register_buffer("data_mean", torch.zeros(FRAME_DIM), persistent=False)
         self.register_buffer("data_std", torch.ones(FRAME_DIM), persistent=False)
         self._stats_installed = False
+        self.height_loss_scale = 1.0  # set with root_height_std in setup()
 
     # -- data statistics travel with the model ------------------------------------------
     def setup(self, stage: str) -> None:
@@ -173,7 +189,7 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         self.data_mean.copy_(torch.as_tensor(stats.mean))
         self.data_std.copy_(torch.as_tensor(stats.std))
         if not self._stats_installed and stage == "fit":
-            from motioncraft.data.model_stats import representation_stats
+            from motioncraft.data.model_stats import representation_stats, with_height_std
 
             window = int(getattr(datamodule, "max_frames", None) or self.model.backbone.config.max_frames)
             model_stats = representation_stats(
@@ -183,10 +199,22 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
                 window=window,
                 zero_mean_steps=self.zero_mean_steps,
             )
+            height_std = self.hparams.get("root_height_std")
+            if height_std is not None:
+                self._scale_height_loss((float(height_std) / float(model_stats.std[HEIGHT_DIM])) ** 2)
+                model_stats = with_height_std(model_stats, float(height_std))
             self.model.set_statistics(
                 torch.as_tensor(model_stats.mean), torch.as_tensor(model_stats.std), torch.as_tensor(stats.count) > 0
             )
             self._stats_installed = True
+
+    def _scale_height_loss(self, scale: float) -> None:
+        # a smaller height std makes a centimetre of height more normalised units; the loss terms of the height
+        # are scaled back so that they price it as the measured std did, and only the noise's relative size changes
+        self.height_loss_scale = scale
+        for name, recipe in self._recipe_weights.items():
+            weights = scale_height_weight(recipe, scale)
+            setattr(self, name, None if weights is None else weights.to(self.data_std.device))
 
     def model_values(self, batch: dict[str, Any]) -> Tensor:
         """The batch's motion (normalised with the dataset's statistics) as the model's normalised values."""
@@ -269,3 +297,9 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         if diffs:
             raise ConfigError("checkpoint was trained with another model size or layout: " + ", ".join(diffs))
         self._stats_installed = True  # the checkpoint carries the statistics it was trained with
+        if "height_loss_scale" in checkpoint:
+            self._scale_height_loss(float(checkpoint["height_loss_scale"]))
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        if self.height_loss_scale != 1.0:
+            checkpoint["height_loss_scale"] = self.height_loss_scale

@@ -36,7 +36,8 @@ SPEC = ModalitySpec(
     title="Trajectory-to-Motion",
     input_suffixes=(".csv", ".npy"),
     # the path moves the whole body: no local parts to unfreeze. Guidance 6, not the core's 2.5: beside a prompt that
-    # does not walk, the recipe's branch covers 38 % of the requested distance at 2.5 and 85 % at 6
+    # does not walk, the recipe's branch covered 38 % of the requested distance at 2.5 and 85 % at 6 (107 % at 6 on
+    # today's quick-start backbone)
     # (benchmarks/RESULTS.md, "Trajectory control branch", "On the walking backbone")
     branch=BranchDefaults(num_blocks=2, cond_dim=128, guidance=6.0),
 )
