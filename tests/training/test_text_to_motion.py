@@ -354,7 +354,7 @@ def test_root_height_std_reaches_the_model_statistics(tiny_dataset, tmp_path):
     resumed = TextToMotionTraining.load_from_checkpoint(path)
     assert torch.equal(resumed.loss_weights, module.loss_weights)
     assert torch.equal(resumed.velocity_weights, module.velocity_weights)
-    for bad in (0.0, -0.1, "0.03"):
+    for bad in (0.0, -0.1, "0.03", True):
         with pytest.raises(ConfigError, match="root_height_std"):
             tiny_module(root_height_std=bad)
 

@@ -143,7 +143,9 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
             raise ConfigError(
                 f"velocity_loss_max_t must be a timestep in 1..{diffusion_steps} or null, got {velocity_loss_max_t!r}"
             )
-        if root_height_std is not None and not (isinstance(root_height_std, int | float) and root_height_std > 0):
+        if root_height_std is not None and (
+            isinstance(root_height_std, bool) or not isinstance(root_height_std, int | float) or not root_height_std > 0
+        ):
             raise ConfigError(f"root_height_std must be a positive number of metres or null, got {root_height_std!r}")
         if not 0.0 <= cond_dropout < 1.0:
             raise ConfigError(f"cond_dropout must be in [0, 1), got {cond_dropout}")
