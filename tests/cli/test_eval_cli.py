@@ -137,3 +137,21 @@ def test_sanity_only_scores_t2m_without_an_evaluator(setup, tmp_path, capsys):
     results = json.loads((out / "results.json").read_text())
     assert results["metrics"] == [] and results["protocol"]["sanity_only"] is True
     assert results["rows"][1]["counts"]["root_step"]["num_sequences"] == 8
+
+
+def test_cleanup_scores_the_post_processed_motion_and_is_recorded(setup, tmp_path, capsys):
+    base = ["eval", "--model", str(setup["model"]), "--repeats", "1", "--steps", "1", "--no-progress", "--device",
+            "cpu", "--data", str(setup["small"]), "--sanity-only"]  # fmt: skip
+    assert motioncraft([*base, "--out", str(tmp_path / "raw")]) == 0
+    assert motioncraft([*base, "--cleanup", "floor", "--out", str(tmp_path / "floor")]) == 0
+    raw, floor = (json.loads((tmp_path / n / "results.json").read_text()) for n in ("raw", "floor"))
+    assert raw["protocol"]["cleanup"] == [] and floor["protocol"]["cleanup"] == ["floor"]
+    assert "cleanup floor" in (tmp_path / "floor" / "results.md").read_text()
+    metric = {n: r["rows"][1]["metrics"] for n, r in (("raw", raw), ("floor", floor))}
+    # one vertical shift per motion: what moves along the ground or in time is the same, the floor contact is not
+    for key in ("root_step", "body_angular_speed", "joint_jerk"):
+        assert metric["floor"][key]["mean"] == pytest.approx(metric["raw"][key]["mean"], rel=1e-4)
+    assert metric["floor"]["penetration_frames"]["mean"] != pytest.approx(metric["raw"]["penetration_frames"]["mean"])
+    capsys.readouterr()
+    assert motioncraft([*base, "--cleanup", "hands", "--out", str(tmp_path / "bad")]) == 2
+    assert "invalid choice: 'hands'" in capsys.readouterr().err

@@ -446,7 +446,7 @@ def test_a_timeline_prompt_without_frames_is_one_error(tiny_model, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_cleanup_feet_flag_is_applied_and_recorded(tiny_model, tmp_path):
+def test_cleanup_flags_are_applied_and_recorded(tiny_model, tmp_path):
     base = ["--model", str(tiny_model), "--text", "a person walks", "--seconds", "1", "--steps", "1", "--no-progress"]
     base += ["--npz-convention", "mc"]
     assert main([*base, "--out", str(tmp_path / "raw")]) == 0
@@ -457,5 +457,12 @@ def test_cleanup_feet_flag_is_applied_and_recorded(tiny_model, tmp_path):
 
     raw, clean = (Motion.load(tmp_path / name / "motion.npz") for name in ("raw", "clean"))
     assert np.allclose(clean.data.numpy(), cleanup_feet(raw).data.numpy(), atol=1e-5)
+    both = ["--cleanup", "feet", "--cleanup", "floor"]
+    assert main([*base, *both, "--out", str(tmp_path / "both")]) == 0
+    assert json.loads((tmp_path / "both" / "motion.json").read_text())["cleanup"] == "floor,feet"
+    from motioncraft.motion.cleanup import cleanup_floor
+
+    floored = Motion.load(tmp_path / "both" / "motion.npz")
+    assert np.allclose(floored.data.numpy(), cleanup_feet(cleanup_floor(raw)).data.numpy(), atol=1e-5)
     with pytest.raises(SystemExit):
         main([*base, "--cleanup", "hands", "--out", str(tmp_path / "bad")])

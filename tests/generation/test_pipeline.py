@@ -11,6 +11,7 @@ import motioncraft
 from motioncraft.errors import ConfigError, InputFileError
 from motioncraft.generation import MotionCraft
 from motioncraft.motion import Motion
+from motioncraft.motion.cleanup import cleanup_floor
 
 STEPS = 3
 
@@ -165,12 +166,15 @@ def test_batched_prompts_keep_their_own_lengths(pipe):
     assert alone.num_frames == 45
 
 
-def test_cleanup_feet_post_processes_the_sampled_motion(pipe):
+def test_cleanups_post_process_the_sampled_motion(pipe):
     raw = pipe.generate("a person walks", seconds=1.0, seed=1, steps=STEPS)
     clean = pipe.generate("a person walks", seconds=1.0, seed=1, steps=STEPS, cleanup="feet")
     assert torch.equal(clean.data, motioncraft.cleanup_feet(raw).data)
     assert clean.meta["cleanup"] == "feet" and "cleanup" not in raw.meta
     [batched] = pipe.generate_batch(["a person walks"], seconds=1.0, seed=1, steps=STEPS, cleanup="feet")
     assert batched.meta["cleanup"] == "feet"
-    with pytest.raises(ConfigError, match="unknown cleanup 'hands'; choose from feet"):
+    floored = pipe.generate("a person walks", seconds=1.0, seed=1, steps=STEPS, cleanup=["floor", "feet"])
+    assert floored.meta["cleanup"] == "floor,feet"
+    assert torch.equal(floored.data, motioncraft.cleanup_feet(cleanup_floor(raw)).data)
+    with pytest.raises(ConfigError, match="unknown cleanup 'hands'; choose from floor, feet"):
         pipe.generate("a person walks", seconds=1.0, steps=STEPS, cleanup="hands")

@@ -1,4 +1,4 @@
-"""Foot-contact cleanup: sliding removed by leg IK, everything else left alone."""
+"""Cleanups: the body stood on the floor by one shift; sliding removed by leg IK, everything else left alone."""
 
 from __future__ import annotations
 
@@ -8,11 +8,22 @@ import pytest
 import torch
 
 import motioncraft
+from motioncraft.errors import ConfigError
 from motioncraft.evaluation.metrics.sanity import foot_skating, sole_heights
 from motioncraft.motion import Motion
-from motioncraft.motion.cleanup import LEG_JOINTS, cleanup_feet, cleanup_feet_data, toe_contacts
+from motioncraft.motion.cleanup import (
+    LEG_JOINTS,
+    apply_cleanups,
+    cleanup_feet,
+    cleanup_feet_data,
+    cleanup_floor,
+    cleanup_names,
+    toe_contacts,
+)
 from motioncraft.motion.layout import SLICES, joint_dims
+from motioncraft.motion.representation import HEIGHT_DIM
 from motioncraft.skeleton import JOINT_INDEX, joint_positions
+from motioncraft.skeleton.contact import sole_floor_height
 
 FRAMES = 90
 _OTHER = [j for j in range(55) if j not in LEG_JOINTS]
@@ -126,3 +137,48 @@ def test_contacts_need_hysteresis_and_a_minimum_length():
     assert contact.tolist() == [False] * 6 + [True] * 4 + [False] * 2
     with pytest.raises(ValueError, match="expected toes"):
         toe_contacts(toes[0], heights)
+
+
+def test_the_floor_cleanup_stands_a_sunken_or_floating_body_on_the_floor_by_one_shift():
+    data = _sliding_walk()
+    data[40:50, HEIGHT_DIM] += 0.3  # a jump: ten frames in the air
+    reference = cleanup_floor(Motion(data)).data
+    assert abs(sole_floor_height(reference)) < 1e-5
+    for offset in (-0.07, 0.12):  # sunk 7 cm, floating 12 cm
+        moved = data.clone()
+        moved[:, HEIGHT_DIM] += offset
+        stood = cleanup_floor(Motion(moved, meta={"source": "test"}))
+        assert stood.meta == {"source": "test", "cleanup": "floor"}
+        change = stood.data - moved
+        # one constant on the root height, the offset undone up to where the 5 % quantile puts the floor, nothing else
+        shift = change[:, HEIGHT_DIM]
+        assert torch.allclose(shift, shift[0].expand(FRAMES), atol=1e-6)
+        assert float(shift[0]) == pytest.approx(-offset, abs=0.005)
+        change[:, HEIGHT_DIM] = 0
+        assert change.abs().max() == 0
+        assert torch.allclose(stood.data, reference, atol=1e-5)
+    # the jump still leaves the floor
+    assert float(reference[45, HEIGHT_DIM] - reference[30, HEIGHT_DIM]) == pytest.approx(0.3, abs=1e-5)
+
+
+def test_cleanups_run_floor_first_and_record_what_ran():
+    sunk = _sliding_walk()
+    sunk[:, HEIGHT_DIM] -= 0.06
+    motion = Motion(sunk)
+    both = apply_cleanups(motion, ["feet", "floor"])
+    assert both.meta["cleanup"] == "floor,feet"
+    assert torch.equal(both.data, cleanup_feet(cleanup_floor(motion)).data)
+    assert torch.equal(apply_cleanups(motion, "floor, feet").data, both.data)
+    assert apply_cleanups(motion, None) is motion and apply_cleanups(motion, []) is motion
+    assert cleanup_names("feet") == ("feet",) and cleanup_names(("feet", "floor")) == ("floor", "feet")
+    with pytest.raises(ConfigError, match="unknown cleanup 'hands'; choose from floor, feet"):
+        cleanup_names("floor,hands")
+
+
+def test_the_floor_cleanup_stands_the_body_files_carry_when_betas_vary_per_frame():
+    data = _sliding_walk(lift=False)
+    data[:, SLICES["betas"].start] = torch.linspace(-2.0, 2.0, FRAMES)  # sampled betas drift; files keep their mean
+    stood = cleanup_floor(Motion(data)).data
+    written = stood.clone()
+    written[:, SLICES["betas"]] = written[:, SLICES["betas"]].mean(0)
+    assert abs(sole_floor_height(written)) < 1e-5

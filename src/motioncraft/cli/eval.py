@@ -36,6 +36,7 @@ def add_protocol_arguments(
 ) -> None:
     """The protocol flags shared with ``motioncraft ablate``."""
     from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
+    from motioncraft.motion.cleanup import CLEANUPS
 
     group = parser.add_argument_group("protocol")
     group.add_argument("--split", default="test", help="dataset split to score (default test)")
@@ -68,6 +69,13 @@ def add_protocol_arguments(
         default=DEFAULT_GUIDANCE_FORM,
         choices=list(GUIDANCE_FORMS),
         help=f"--modality: how text and the control are guided together (default {DEFAULT_GUIDANCE_FORM})",
+    )
+    group.add_argument(
+        "--cleanup",
+        action="append",
+        default=None,
+        choices=list(CLEANUPS),
+        help="post-process every generated motion before scoring, as `motioncraft generate --cleanup` (repeatable)",
     )
     parser.add_argument("--overwrite", action="store_true", help=overwrite_help)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -203,6 +211,7 @@ def settings_from_args(args: argparse.Namespace, **fixed: typing.Any):
         "max_samples": args.max_samples,
         "min_frames": args.min_frames,
         "max_frames": args.max_frames,
+        "cleanup": tuple(args.cleanup or ()),
     }
     return EvalSettings(**{**values, **fixed})
 

@@ -37,6 +37,7 @@ FORMATS = {
 def build_parser() -> argparse.ArgumentParser:
     from motioncraft.diffusion.guidance import DEFAULT_GUIDANCE_FORM, GUIDANCE_FORMS
     from motioncraft.diffusion.samplers import DEFAULT_SAMPLER, DEFAULT_STEPS, SAMPLERS
+    from motioncraft.motion.cleanup import CLEANUPS
 
     p = CommandParser(
         prog=f"{PROG} generate",
@@ -118,9 +119,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--cleanup",
+        action="append",
         default=None,
-        choices=["feet"],
-        help="post-process the motion: feet = remove foot sliding (toes pinned during contacts by leg IK)",
+        choices=list(CLEANUPS),
+        help="post-process the motion (repeatable; run floor first): floor = move the whole body up or down so its "
+        "soles stand on the floor, feet = remove foot sliding (toes pinned during contacts by leg IK)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     from motioncraft.cli.constraints import add_arguments
@@ -312,6 +315,7 @@ def _sidecar(
 
     from motioncraft import __version__
     from motioncraft.io.atomic import atomic_write_text
+    from motioncraft.motion.cleanup import cleanup_names
 
     provenance = json.loads(str(motion.meta.get("generation", "{}")))
     record = {
@@ -327,7 +331,7 @@ def _sidecar(
         "guidance": parse_pairs(args.guidance, "--guidance"),
         "guidance_form": args.guidance_form,
         "scales": parse_pairs(args.scale, "--scale"),
-        "cleanup": args.cleanup,
+        "cleanup": ",".join(cleanup_names(args.cleanup)) or None,  # what ran, in order
         "files": written,
         "inputs": provenance.get("conditions", {}),
         "timeline": provenance.get("timeline", []),

@@ -2,7 +2,8 @@
 
 1. build the synthetic dataset, 2. train a small backbone (stage 1), 3. train the speech and the music
 branches on it (stage 2), 4. generate from a text prompt, a synthetic speech clip and a synthetic music
-clip, writing npz, bvh and mp4 (with sound) for each into ``OUT/results``. Steps that already finished
+clip, each stood on the floor (``--cleanup floor``), writing npz, bvh and mp4 (with sound) for each into
+``OUT/results``. Steps that already finished
 are reused, so an interrupted quick start resumes where it stopped.
 """
 
@@ -124,6 +125,8 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
         str(args.seed),
         "--format",
         "npz,bvh,mp4",
+        "--cleanup",  # the small model sinks the body 1-8 cm into the floor (benchmarks/RESULTS.md)
+        "floor",
         "--overwrite",
         "--out",
     ]

@@ -300,6 +300,10 @@ def run_ablation(
     return ablation
 
 
+#: protocol fields that results written before them lack, with the value those results ran with
+_UNRECORDED: dict[str, Any] = {"cleanup": []}
+
+
 def _reusable(path: Path, settings: EvalSettings, data: str | Path, evaluator: str | Path) -> dict[str, Any] | None:
     """Earlier results of a row when they used the same protocol, dataset and evaluator, else None."""
     from motioncraft.evaluation.evaluator import dataset_id, read_evaluator_config
@@ -312,7 +316,8 @@ def _reusable(path: Path, settings: EvalSettings, data: str | Path, evaluator: s
         checksum = (results.get("evaluator") or {}).get("checksum")
     except (ValueError, KeyError, TypeError):
         return None
-    same_protocol = all(protocol.get(k) == v for k, v in asdict(settings).items() if k != "label")
+    wanted = json.loads(json.dumps({k: v for k, v in asdict(settings).items() if k != "label"}))  # tuples as lists
+    same_protocol = all(protocol.get(k, _UNRECORDED.get(k)) == v for k, v in wanted.items())
     same_data = dataset.get("fingerprint") == dataset_id(data).fingerprint and dataset.get("split") == settings.split
     same_evaluator = checksum == read_evaluator_config(evaluator)[1].get("checksum")
     return results if same_protocol and same_data and same_evaluator else None

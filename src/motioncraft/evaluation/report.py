@@ -210,6 +210,8 @@ def _provenance(results: Mapping[str, Any]) -> list[str]:
     ranking = f"; R-Precision in batches of {protocol['r_precision_batch']}" if "top1" in results["metrics"] else ""
     form = protocol.get("guidance_form")
     guided = f"; {form} text+control guidance" if form and branches and not model.get("conditioning") else ""
+    if protocol.get("cleanup"):
+        guided += f"; cleanup {','.join(protocol['cleanup'])}"
     return [
         f"- dataset: `{data['name']}` (manifest `{data['fingerprint']}`), split `{data['split']}`: "
         f"{results['num_samples']} samples{window}{skipped}",

@@ -136,6 +136,9 @@ class EvalSettings:
     text_only: bool = False
     #: score only the motion-sanity metrics (no evaluator, no FID / R-Precision / beat alignment)
     sanity_only: bool = False
+    #: cleanups applied to every generated motion before scoring (:data:`motioncraft.motion.cleanup.CLEANUPS`
+    #: names; empty: the sampled motion as it is)
+    cleanup: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("task", "modality"):
@@ -161,6 +164,9 @@ class EvalSettings:
         for name in ("text_only", "sanity_only"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        from motioncraft.motion.cleanup import cleanup_names
+
+        object.__setattr__(self, "cleanup", cleanup_names(self.cleanup))
 
     def resolve(self, registry: Registry | None = None) -> TaskSpec:
         """The task as scored (from ``registry``, default: the installed plugins); with ``sanity_only``, without
@@ -201,12 +207,14 @@ class PipelineGenerator:
         precision: str = "fp32",
         text_only: bool = False,
         guidance_form: str | None = None,
+        cleanup: Sequence[str] = (),
     ) -> None:
         self.pipeline = pipeline
         sampler, steps = pipeline.resolve_sampling(sampler, steps)
         self.steps, self.sampler, self.guidance, self.precision = int(steps), sampler, guidance, precision
         self.text_only = bool(text_only)
         self.guidance_form = guidance_form
+        self.cleanup = tuple(cleanup)
 
     @property
     def modalities(self) -> tuple[str, ...]:
@@ -226,6 +234,7 @@ class PipelineGenerator:
             "guidance": self.guidance,
             "precision": self.precision,
             "guidance_form": self.guidance_form,
+            "cleanup": self.cleanup or None,
         }
         if self.text_only or not batch["cond"]:
             motions = self.pipeline.generate_batch(captions, seconds=[n / FPS for n in lengths], seed=seed, **options)
@@ -490,6 +499,7 @@ def _as_generator(
             precision=settings.precision,
             text_only=settings.text_only,
             guidance_form=settings.guidance_form,
+            cleanup=settings.cleanup,
         )
     info = dict(model_info) if model_info is not None else dict(getattr(generator, "info", dict)())
     return generator, info

@@ -203,7 +203,7 @@ class MotionCraft:
         overlap: int | None = None,
         precision: str = "fp32",
         progress: Progress | None = None,
-        cleanup: str | None = None,
+        cleanup: str | Sequence[str] | None = None,
         constraints: Sequence[Constraint] | None = None,
     ) -> Motion:
         """One motion from any mix of text (or a prompt timeline), speech, music and other modalities.
@@ -226,9 +226,11 @@ class MotionCraft:
         the end) is a :class:`ConfigError`.
         ``precision="bf16"`` runs the denoiser under bfloat16 autocast (faster on GPUs and CPUs with bf16
         units; slower on CPUs without them).
-        ``cleanup="feet"`` post-processes the sampled motion with :func:`motioncraft.cleanup_feet` (foot sliding
-        removed by leg IK; recorded as ``meta["cleanup"]``); it runs after the constraints, so it may move the
-        legs of a kept ``lower_body``.
+        ``cleanup`` post-processes the sampled motion (:mod:`motioncraft.motion.cleanup`; a name, comma-separated
+        names or a list, run in :data:`~motioncraft.motion.cleanup.CLEANUPS` order and recorded as
+        ``meta["cleanup"]``): ``"floor"`` moves the whole body up or down so its soles stand on the floor,
+        ``"feet"`` removes foot sliding by leg IK (:func:`motioncraft.cleanup_feet`). Both run after the
+        constraints, so ``floor`` may move a constrained root height and ``feet`` the legs of a kept ``lower_body``.
         ``constraints`` (:mod:`motioncraft.generation.constraints`: keyframes, in-betweening, kept body parts,
         root paths, joint targets) are honoured in every window; with an edit source and no ``seconds`` or
         audio, the motion is as long as the source. The output's ``meta["constraints"]`` records them.
@@ -287,7 +289,7 @@ class MotionCraft:
         overlap: int | None = None,
         precision: str = "fp32",
         progress: Progress | None = None,
-        cleanup: str | None = None,
+        cleanup: str | Sequence[str] | None = None,
         constraints: Sequence[Sequence[Constraint] | None] | None = None,
     ) -> list[Motion]:
         """Many text prompts in one batched run (padded to the longest; each keeps its own length).
@@ -766,20 +768,17 @@ def _record_constraints(motion: Motion, plan: ConstraintPlan) -> None:
     motion.meta["constraints_written_back"] = plan.written_back
 
 
-def _check_cleanup(cleanup: str | None) -> None:
-    from motioncraft.motion.cleanup import CLEANUPS
+def _check_cleanup(cleanup: str | Sequence[str] | None) -> None:
+    from motioncraft.motion.cleanup import cleanup_names
 
-    if cleanup is not None and cleanup not in CLEANUPS:
-        raise ConfigError(f"unknown cleanup {cleanup!r}; choose from {', '.join(CLEANUPS)}")
+    cleanup_names(cleanup)
 
 
-def _cleaned(motion: Motion, cleanup: str | None) -> Motion:
+def _cleaned(motion: Motion, cleanup: str | Sequence[str] | None) -> Motion:
     """``motion`` post-processed by ``cleanup`` (None: as sampled)."""
-    if cleanup is None:
-        return motion
-    from motioncraft.motion.cleanup import cleanup_feet
+    from motioncraft.motion.cleanup import apply_cleanups
 
-    return cleanup_feet(motion)
+    return apply_cleanups(motion, cleanup)
 
 
 def _default_device() -> torch.device:

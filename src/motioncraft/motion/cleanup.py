@@ -1,6 +1,15 @@
-"""Foot-contact cleanup: pin the toes of planted feet with two-bone leg IK (``cleanup="feet"``).
+"""Post-processing of sampled motion: the body stood on the floor (``cleanup="floor"``) and foot sliding removed
+(``cleanup="feet"``).
 
-Generated motion often *skates*: a foot on the floor slides along it (the ``foot_skating`` ratio of
+**Floor.** A denoiser that prices the root height as one value of 322 places the body a few centimetres too low
+or too high as a whole (benchmarks/RESULTS.md, "Feet under the floor"): the feet sink through the floor in most
+frames. :func:`cleanup_floor` moves the whole motion up or down by one constant so that its soles stand on the
+floor: the floor is estimated from the motion as the dataset converters estimate it from capture (HumanML3D's
+convention: the 5 % quantile over frames of the lowest foot joint, :func:`motioncraft.skeleton.floor_height`),
+lowered by the toe joint's rest height above the sole. Nothing else changes: the pose, the ground-plane path and
+the height's frame-to-frame motion are the sampled ones, so a jump still leaves the floor.
+
+**Feet.** Generated motion often *skates*: a foot on the floor slides along it (the ``foot_skating`` ratio of
 ``motioncraft eval``). The cleanup
 
 1. **detects contacts** per toe joint (``left_foot``/``right_foot``) with hysteresis: a toe enters contact when the
@@ -27,12 +36,16 @@ leg's reach leaves the leg straight, pointing at it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from torch import Tensor
 
+from motioncraft.errors import ConfigError
 from motioncraft.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from motioncraft.motion.layout import FPS, FRAME_DIM, SLICES, joint_dims
 from motioncraft.motion.motion import Motion
+from motioncraft.motion.representation import HEIGHT_DIM
 from motioncraft.skeleton.contact import sole_floor_height
 from motioncraft.skeleton.fk import motion_forward_kinematics
 from motioncraft.skeleton.kinematic_tree import JOINT_GROUPS, JOINT_INDEX, PARENTS
@@ -49,13 +62,17 @@ __all__ = [
     "MIN_CONTACT_FRAMES",
     "STAY_HEIGHT",
     "STAY_SPEED",
+    "apply_cleanups",
     "cleanup_feet",
     "cleanup_feet_data",
+    "cleanup_floor",
+    "cleanup_names",
     "toe_contacts",
 ]
 
-#: the cleanups ``generate(cleanup=...)`` and ``motioncraft generate --cleanup`` accept
-CLEANUPS: tuple[str, ...] = ("feet",)
+#: the cleanups ``generate(cleanup=...)`` and ``motioncraft generate --cleanup`` accept, in the order they run
+#: (the feet are pinned where they touch the floor, so the body is stood on it first)
+CLEANUPS: tuple[str, ...] = ("floor", "feet")
 #: a toe whose sole is this close (m) to the floor and slower than :data:`ENTER_SPEED` (m/s) starts a contact
 ENTER_HEIGHT = 0.05
 ENTER_SPEED = 1.0
@@ -258,6 +275,47 @@ def cleanup_feet(
     The result's ``meta["cleanup"]`` is ``"feet"``. See :mod:`motioncraft.motion.cleanup` for the method.
     """
     data, _ = cleanup_feet_data(motion.data, motion.fps, floor=floor, creep=creep, reach=reach, blend=blend)
+    return _cleaned(motion, data, "feet")
+
+
+def cleanup_floor(motion: Motion, *, floor: float = 0.0) -> Motion:
+    """``motion`` moved up or down as a whole so that its soles stand on ``floor`` (y, metres).
+
+    The shift is ``floor`` minus :func:`motioncraft.skeleton.sole_floor_height` of the motion with its betas
+    averaged over frames (the one body that npz, BVH and glTF files carry); it is added to the root translation's
+    height in every frame, and the result's ``meta["cleanup"]`` records ``"floor"``.
+    """
+    data = motion.data.clone()
+    if motion.num_frames:
+        body = motion.data.clone()
+        body[:, SLICES["betas"]] = body[:, SLICES["betas"]].mean(0)  # a sampled motion's betas vary per frame
+        data[:, HEIGHT_DIM] += floor - sole_floor_height(body)
+    return _cleaned(motion, data, "floor")
+
+
+def cleanup_names(cleanup: str | Sequence[str] | None) -> tuple[str, ...]:
+    """The cleanups ``cleanup`` asks for, in the order they run: a name, comma-separated names or a sequence of
+    names of :data:`CLEANUPS` (``None`` or empty: none). An unknown name is a :class:`ConfigError`."""
+    if cleanup is None:
+        return ()
+    names = cleanup.split(",") if isinstance(cleanup, str) else list(cleanup)
+    names = [n.strip() if isinstance(n, str) else n for n in names]
+    unknown = [n for n in names if n not in CLEANUPS]
+    if unknown:
+        raise ConfigError(f"unknown cleanup {unknown[0]!r}; choose from {', '.join(CLEANUPS)}")
+    return tuple(n for n in CLEANUPS if n in names)
+
+
+def apply_cleanups(motion: Motion, cleanup: str | Sequence[str] | None) -> Motion:
+    """``motion`` post-processed by each cleanup ``cleanup`` names (:func:`cleanup_names`), in :data:`CLEANUPS`
+    order; ``meta["cleanup"]`` lists what ran, comma-separated."""
+    for name in cleanup_names(cleanup):
+        motion = cleanup_floor(motion) if name == "floor" else cleanup_feet(motion)
+    return motion
+
+
+def _cleaned(motion: Motion, data: Tensor, name: str) -> Motion:
     assert motion.present is not None  # __post_init__ turns None into the all-present mask
-    meta = {**motion.meta, "cleanup": "feet"}
+    done = [n for n in str(motion.meta.get("cleanup", "")).split(",") if n]
+    meta = {**motion.meta, "cleanup": ",".join([*done, name])}
     return Motion(data.contiguous(), motion.fps, motion.present.clone(), meta)
