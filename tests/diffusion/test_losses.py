@@ -5,7 +5,13 @@ from __future__ import annotations
 import pytest
 import torch
 
-from motioncraft.diffusion.losses import snr_weights, value_weights, velocity_loss
+from motioncraft.diffusion.losses import (
+    acceleration_loss,
+    difference_loss,
+    snr_weights,
+    value_weights,
+    velocity_loss,
+)
 from motioncraft.errors import ConfigError
 from motioncraft.motion.layout import FRAME_DIM, SLICES
 
@@ -63,6 +69,40 @@ def test_velocity_loss_ignores_masked_frames_and_values():
     frames = torch.zeros(1, 9, dtype=torch.bool)
     frames[0, :2] = True  # one difference counts
     assert float(velocity_loss(pred, target, None, frames)) == pytest.approx(1.0 / FRAME_DIM)
+
+
+def test_acceleration_loss_prices_jitter_more_and_slow_motion_less_than_the_velocity_loss():
+    pred, target = _jitter(310)
+    # second differences of ±0.5 alternation are ±2 (squared 4) over 7 x 322 entries
+    assert float(acceleration_loss(pred, target)) == pytest.approx(4.0 / FRAME_DIM)
+    # a constant velocity is no acceleration error
+    ramp = target.clone()
+    ramp[0, :, 310] = 0.1 * torch.arange(9.0)
+    assert float(acceleration_loss(ramp, target)) == pytest.approx(0.0, abs=1e-12)
+    assert float(velocity_loss(ramp, target)) > 0
+    # a slow error: one sine period over 40 frames costs the second difference far less than the first
+    slow = torch.zeros(1, 40, FRAME_DIM)
+    slow[0, :, 310] = torch.sin(torch.arange(40.0) * 2 * torch.pi / 40)
+    zero = torch.zeros_like(slow)
+    assert float(acceleration_loss(slow, zero)) < 0.05 * float(velocity_loss(slow, zero))
+
+
+def test_acceleration_loss_counts_only_three_real_frames_in_a_row():
+    pred, target = _jitter(310)
+    frames = torch.zeros(1, 9, dtype=torch.bool)
+    frames[0, :2] = True  # two real frames: no second difference
+    assert float(acceleration_loss(pred, target, None, frames)) == 0.0
+    frames[0, 2] = True
+    frames[0, 4:7] = True  # frames 0-2 and 4-6: two second differences count
+    assert float(acceleration_loss(pred, target, None, frames)) == pytest.approx(4.0 / FRAME_DIM)
+    dims = torch.ones(FRAME_DIM, dtype=torch.bool)
+    dims[310] = False
+    assert float(acceleration_loss(pred, target, dims)) == 0.0
+    w = value_weights({"trans": 3.0})
+    assert float(acceleration_loss(pred, target, weights=w)) == pytest.approx(12.0 / FRAME_DIM)
+    assert float(acceleration_loss(pred[:, :2], target[:, :2])) == 0.0
+    with pytest.raises(ValueError, match="order"):
+        difference_loss(pred, target, 0)
 
 
 def test_snr_weights_clamp_the_signal_to_noise_ratio():

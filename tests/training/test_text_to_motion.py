@@ -165,6 +165,25 @@ def test_the_velocity_loss_can_be_limited_to_low_noise_rows(monkeypatch):
             tiny_module(velocity_loss_max_t=bad)
 
 
+def test_the_acceleration_loss_enters_the_loss_on_the_velocity_losss_rows(monkeypatch):
+    batch = clip_batch(num=4)
+    plain = tiny_module(velocity_loss_weight=1.0)
+    accel = tiny_module(velocity_loss_weight=1.0, acceleration_loss_weight=2.0)
+    accel.load_state_dict(plain.state_dict())
+    monkeypatch.setattr(torch, "randint", lambda *a, **k: torch.tensor([100, 900, 100, 900]))
+    a = plain.diffusion_loss(batch, torch.Generator().manual_seed(3))
+    b = accel.diffusion_loss(batch, torch.Generator().manual_seed(3))
+    assert "acc" not in a and float(b["acc"]) > 0
+    assert float(b["vel"]) == pytest.approx(float(a["vel"]))
+    assert float(b["loss"]) == pytest.approx(float(a["loss"] + 2.0 * b["acc"]), rel=1e-5)
+    # above velocity_loss_max_t (500) a row adds nothing to it
+    monkeypatch.setattr(torch, "randint", lambda *a, **k: torch.tensor([900, 900, 900, 900]))
+    assert float(accel.diffusion_loss(batch, torch.Generator().manual_seed(3))["acc"]) == 0.0
+    for bad in (-1.0, True, float("nan")):
+        with pytest.raises(ConfigError, match="acceleration_loss_weight"):
+            tiny_module(acceleration_loss_weight=bad)
+
+
 def test_snr_weighting_counts_the_low_noise_rows_more(monkeypatch):
     import motioncraft.training.text_to_motion as t2m
 

@@ -1,6 +1,6 @@
 """Auxiliary losses on a predicted ``x_0`` window, next to the masked MSE of :func:`~.schedule.x0_loss`.
 
-Both take the same masks as ``x0_loss`` — ``dim_mask`` ``(D,)``/``(B, D)`` (True = the dataset has this value)
+The frame-difference and foot losses take the same masks as ``x0_loss`` — ``dim_mask`` ``(D,)``/``(B, D)`` (True = the dataset has this value)
 and ``frame_mask`` ``(B, F)`` (True = real frame) — and ignore whatever masked entries hold.
 """
 
@@ -30,20 +30,56 @@ def velocity_loss(
     ``(D,)`` multiply each value's squared differences; the mean stays over the valid entries, so a weight on
     a few values adds to what they cost and leaves every other value priced as without weights.
     """
+    return difference_loss(pred, target, 1, dim_mask, frame_mask, weights)
+
+
+def acceleration_loss(
+    pred: Tensor,
+    target: Tensor,
+    dim_mask: Tensor | None = None,
+    frame_mask: Tensor | None = None,
+    weights: Tensor | None = None,
+) -> Tensor:
+    """MSE between the second differences of ``pred`` and ``target`` ``(B, F, D)``, over three consecutive real
+    frames; masks and ``weights`` as :func:`velocity_loss`.
+
+    A difference of order ``k`` scales an error at frequency ``ω`` (radians per frame) by ``(2 sin(ω/2))^k``, so
+    the second difference prices a frame-to-frame alternation 16x and a motion ten frames long (ω ≈ 0.63) 0.15x,
+    where the first difference prices them 4x and 0.38x: this term falls on jitter and leaves the slow motion,
+    which the text decides, to the x0 loss.
+    """
+    return difference_loss(pred, target, 2, dim_mask, frame_mask, weights)
+
+
+def difference_loss(
+    pred: Tensor,
+    target: Tensor,
+    order: int,
+    dim_mask: Tensor | None = None,
+    frame_mask: Tensor | None = None,
+    weights: Tensor | None = None,
+) -> Tensor:
+    """MSE between the ``order``-th frame differences of ``pred`` and ``target`` ``(B, F, D)``; a difference
+    counts where all the ``order + 1`` frames it spans are real."""
     if pred.shape != target.shape or pred.dim() != 3:
         raise ValueError(f"pred and target must both be (B, F, D), got {tuple(pred.shape)} and {tuple(target.shape)}")
+    if isinstance(order, bool) or not isinstance(order, int) or order < 1:
+        raise ValueError(f"order must be a positive integer, got {order!r}")
     batch, frames, dims = pred.shape
-    if frames < 2:
+    if frames <= order:
         return pred.new_zeros(())
-    valid = torch.ones(batch, frames - 1, dims, dtype=torch.bool, device=pred.device)
+    valid = torch.ones(batch, frames - order, dims, dtype=torch.bool, device=pred.device)
     if dim_mask is not None:
         valid = valid & dim_mask.to(device=pred.device, dtype=torch.bool).reshape(
             -1 if dim_mask.dim() == 2 else 1, 1, dims
         )
     if frame_mask is not None:
         fm = frame_mask.to(device=pred.device, dtype=torch.bool)
-        valid = valid & (fm[:, 1:] & fm[:, :-1])[..., None]
-    diff = torch.diff(pred, dim=1) - torch.diff(target, dim=1)
+        spans = fm[:, order:]
+        for k in range(order):
+            spans = spans & fm[:, k : frames - order + k]
+        valid = valid & spans[..., None]
+    diff = torch.diff(pred, n=order, dim=1) - torch.diff(target, n=order, dim=1)
     squared = torch.where(valid, diff, torch.zeros((), dtype=pred.dtype, device=pred.device)).square()
     if weights is not None:
         if weights.shape != (dims,):

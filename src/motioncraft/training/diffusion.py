@@ -31,8 +31,8 @@ class NonFiniteLossError(MotionCraftError):
 class DiffusionTraining(L.LightningModule):
     """Training, validation and test steps and the optimiser of a diffusion LightningModule.
 
-    A subclass defines ``diffusion_loss(batch, generator=None) -> {"loss", "mse", "aux"[, "vel"]}`` and saves the
-    hyperparameters ``lr``, ``min_lr``, ``weight_decay`` and ``warmup_steps`` (:func:`adam_with_cosine`).
+    A subclass defines ``diffusion_loss(batch, generator=None) -> {"loss", "mse", "aux"[, "vel", "acc", "foot"]}``
+    and saves the hyperparameters ``lr``, ``min_lr``, ``weight_decay`` and ``warmup_steps`` (:func:`adam_with_cosine`).
     Training stops with :class:`NonFiniteLossError` on a NaN/inf loss; validation and test draw fixed noise
     per batch.
     """
@@ -59,10 +59,9 @@ class DiffusionTraining(L.LightningModule):
         self.log("train/mse", out["mse"], batch_size=b)
         if out["aux"].requires_grad or out["aux"].item() != 0:
             self.log("train/moe_aux", out["aux"], batch_size=b)
-        if "vel" in out:
-            self.log("train/vel", out["vel"], batch_size=b)
-        if "foot" in out:
-            self.log("train/foot", out["foot"], batch_size=b)
+        for term in ("vel", "acc", "foot"):  # the auxiliary terms a subclass computed
+            if term in out:
+                self.log(f"train/{term}", out[term], batch_size=b)
         return out["loss"]
 
     def _eval_step(self, batch: dict[str, Any], batch_idx: int, prefix: str) -> Tensor:

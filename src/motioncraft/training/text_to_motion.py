@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -11,6 +12,7 @@ from motioncraft.data.datamodule import mix_seeds
 from motioncraft.diffusion import GaussianDiffusion, condition_dropout, x0_loss
 from motioncraft.diffusion.losses import (
     DEFAULT_VELOCITY_LOSS_WEIGHTS,
+    acceleration_loss,
     foot_contact_loss,
     scale_height_weight,
     snr_weight_cap,
@@ -74,6 +76,9 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
     10x, measured in benchmarks/RESULTS.md), ``{}`` weighs every value 1;
     ``velocity_loss_max_t`` (default 500, measured in benchmarks/RESULTS.md) limits that term to the rows noised
     below that timestep (the others add 0 to it; ``None``: every row);
+    ``acceleration_loss_weight`` (default 0) adds the MSE of second frame differences
+    (:func:`~motioncraft.diffusion.losses.acceleration_loss`) on the same rows with the same per-value weights: it
+    prices jitter far more than slow motion;
     ``snr_weight_max`` (default ``None``: every row weighs 1, the paper's loss) weighs the x0 MSE of a row noised at
     ``t`` by its signal-to-noise ratio ``ᾱ_t / (1 − ᾱ_t)`` clamped to ``[1, snr_weight_max]``: the low-noise rows,
     whose small noise the plain x0 loss barely prices, count up to that much more (the truncated-SNR weighting of
@@ -125,6 +130,7 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         velocity_loss_weight: float = 1.0,
         velocity_loss_max_t: int | None = 500,
         velocity_loss_weights: dict[str, float] | None = None,
+        acceleration_loss_weight: float = 0.0,
         foot_contact_loss_weight: float = 0.0,
         loss_weights: dict[str, float] | None = None,
         snr_weight_max: float | None = None,
@@ -135,6 +141,8 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         snr_weight_cap(snr_weight_max)
         if velocity_loss_weight < 0:
             raise ConfigError(f"velocity_loss_weight must be >= 0, got {velocity_loss_weight}")
+        if isinstance(acceleration_loss_weight, bool) or not acceleration_loss_weight >= 0:
+            raise ConfigError(f"acceleration_loss_weight must be >= 0, got {acceleration_loss_weight!r}")
         if foot_contact_loss_weight < 0:
             raise ConfigError(f"foot_contact_loss_weight must be >= 0, got {foot_contact_loss_weight}")
         if velocity_loss_max_t is not None and not (
@@ -250,6 +258,9 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         if self.hparams.velocity_loss_weight > 0:
             out["vel"] = self._velocity_loss(pred, x0, t, batch)
             loss = loss + self.hparams.velocity_loss_weight * out["vel"]
+        if self.hparams.get("acceleration_loss_weight", 0.0) > 0:
+            out["acc"] = self._velocity_loss(pred, x0, t, batch, acceleration_loss)
+            loss = loss + self.hparams.acceleration_loss_weight * out["acc"]
         if self.hparams.get("foot_contact_loss_weight", 0.0) > 0:
             out["foot"] = self._foot_contact_loss(pred, x0, batch["frame_mask"])
             loss = loss + self.hparams.foot_contact_loss_weight * out["foot"]
@@ -266,14 +277,17 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         feet = joint_positions(self.model.decode_motion(pred, anchor), betas_from_motion=False)
         return foot_contact_loss(feet[..., list(CONTACT_JOINTS), :], real, frame_mask)
 
-    def _velocity_loss(self, pred: Tensor, x0: Tensor, t: Tensor, batch: dict[str, Any]) -> Tensor:
+    def _velocity_loss(
+        self, pred: Tensor, x0: Tensor, t: Tensor, batch: dict[str, Any], loss: Callable[..., Tensor] = velocity_loss
+    ) -> Tensor:
+        """``loss`` (a frame-difference loss) on the rows below ``velocity_loss_max_t``, with the velocity weights."""
         max_t = self.hparams.get("velocity_loss_max_t")
         weights = self.velocity_weights
         if max_t is None:
-            return velocity_loss(pred, x0, batch["present"], batch["frame_mask"], weights)
+            return loss(pred, x0, batch["present"], batch["frame_mask"], weights)
         rows = t < max_t
         # the mean over the gated rows, times their share: a row above max_t adds 0, one below what it adds ungated
-        gated = velocity_loss(pred, x0, batch["present"], batch["frame_mask"] & rows[:, None], weights)
+        gated = loss(pred, x0, batch["present"], batch["frame_mask"] & rows[:, None], weights)
         return gated * rows.to(pred.dtype).mean()
 
     # -- checkpoints --------------------------------------------------------------------
