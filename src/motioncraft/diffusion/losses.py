@@ -1,7 +1,8 @@
 """Auxiliary losses on a predicted ``x_0`` window, next to the masked MSE of :func:`~.schedule.x0_loss`.
 
-The frame-difference and foot losses take the same masks as ``x0_loss`` — ``dim_mask`` ``(D,)``/``(B, D)`` (True = the dataset has this value)
-and ``frame_mask`` ``(B, F)`` (True = real frame) — and ignore whatever masked entries hold.
+The frame-difference and foot losses take the same masks as ``x0_loss`` — ``dim_mask`` ``(D,)``/``(B, D)``
+(True = the dataset has this value) and ``frame_mask`` ``(B, F)`` (True = real frame) — and ignore whatever masked
+entries hold.
 """
 
 from __future__ import annotations
