@@ -6,8 +6,9 @@ the floor: the small models sink it 1-8 cm, so the feet are under the floor in m
 "Feet under the floor"). :func:`cleanup_floor` moves the whole motion up or down by one constant so that its
 soles stand on the floor: the floor is estimated from the motion as the dataset converters estimate it from capture
 (HumanML3D's convention: the 5 % quantile over frames of the lowest foot joint,
-:func:`motioncraft.skeleton.floor_height`), lowered by the toe joint's rest height above the sole. Nothing else changes: the pose, the ground-plane path and
-the height's frame-to-frame motion are the sampled ones, so a jump still leaves the floor.
+:func:`motioncraft.skeleton.floor_height`), lowered by the toe joint's rest height above the sole. Nothing else
+changes: the pose, the ground-plane path and the height's frame-to-frame motion are the sampled ones, so a jump
+still leaves the floor.
 
 **Feet.** Generated motion often *skates*: a foot on the floor slides along it (the ``foot_skating`` ratio of
 ``motioncraft eval``). The cleanup
