@@ -9,8 +9,9 @@ Stages (each is skipped when its output already exists, so a stopped run resumes
 3. the generator, the shipped small recipe ``t2m/quickstart-synth``, and the same recipe with
    ``trainer.max_steps=0`` (the untrained reference);
 4. the speech and music branches (``s2g-synth``, ``m2d-synth``) on that generator;
-5. ``motioncraft eval``: T2M for the trained and untrained generator and for the speed options
-   (``--steps 25``, ``--steps 10``, ``--precision bf16``); S2G and M2D with each branch and ``--text-only``
+5. ``motioncraft eval``: T2M for the trained and untrained generator, for the speed options
+   (``--steps 25``, ``--steps 10``, ``--precision bf16``) and for the motion as a person sees it
+   (``--cleanup smooth --cleanup floor``, with and without ``--guidance text=2.5``); S2G and M2D with each branch and ``--text-only``
    (the same backbone without the branch);
 6. ``motioncraft ablate`` (static/dynamic graph rows, at the quick-start size so that a 2-core CPU trains them).
 
@@ -28,6 +29,11 @@ import time
 from pathlib import Path
 
 from stages import Stages
+
+#: the cleanups of the rows scored as a person sees them (floor: the feet on the floor, no effect on the scores)
+SMOOTH = ["--cleanup", "smooth", "--cleanup", "floor"]
+#: the motion-sanity columns printed beside R-Precision and FID (the issue's bounds are on the first three)
+SANITY = ("root_step", "body_angular_speed", "joint_jerk", "foot_skating", "penetration")
 
 #: the quick-start size for the ablation rows (their recipes are Tiny: ≈ 30 min per row on 2 cores)
 ABLATION_SIZE = [
@@ -111,6 +117,13 @@ def main() -> None:
         "t2m-steps25": ["--model", str(model), *t2m, "--steps", "25", "--label", "25 steps"],
         "t2m-steps10": ["--model", str(model), *t2m, "--steps", "10", "--label", "10 steps"],
         "t2m-bf16": ["--model", str(model), *t2m, "--steps", str(args.steps), "--precision", "bf16", "--label", "bf16"],
+        # what a person sees: the jitter low-passed away, and with it a constant text weight (RESULTS.md, "Jitter
+        # filtered out: the smooth cleanup")
+        "t2m-smooth": ["--model", str(model), *t2m, "--steps", str(args.steps), *SMOOTH, "--label", "smooth"],
+        "t2m-text2.5-smooth": [
+            *("--model", str(model), *t2m, "--steps", str(args.steps), *SMOOTH),
+            *("--guidance", "text=2.5", "--label", "text 2.5, smooth"),
+        ],
     }
     for task, modality in (("s2g", "speech"), ("m2d", "music")):
         common = ["--model", str(model), *protocol, "--task", task, "--steps", str(args.steps)]
@@ -159,6 +172,12 @@ def _fmt(metric: dict | None) -> str:
     return f"{metric['mean']:.3f}" + (f" ± {ci:.3f}" if ci is not None else "")
 
 
+def _ratio(metric: dict | None, real: dict | None) -> str:
+    if not metric or not real or metric.get("mean") is None or not real.get("mean"):
+        return "n/a"
+    return f"{metric['mean']:.3f} ({metric['mean'] / real['mean']:.2f}x)"
+
+
 def report(work: Path, runs: dict, timings: list[tuple[str, float]], *, skip_ablation: bool) -> None:
     print(
         f"\n# quality on the synthetic dataset ({platform.machine()}, {os.cpu_count()} CPUs, "
@@ -175,14 +194,22 @@ def report(work: Path, runs: dict, timings: list[tuple[str, float]], *, skip_abl
     print("\n## T2M (R-Precision in batches of 32, FID and MM-Dist on evaluator embeddings)")
     print("| row | top1 | top2 | top3 | FID | Div | MM-Dist |")
     print("|---|---|---|---|---|---|---|")
-    for label, m in [("ground truth", gt), ("quickstart-synth (trained)", trained), ("untrained", untrained)] + [
-        (name.removeprefix("t2m-"), res[name]["generated"]) for name in ("t2m-steps25", "t2m-steps10", "t2m-bf16")
-    ]:
+    t2m_rows = [("ground truth", gt), ("quickstart-synth (trained)", trained), ("untrained", untrained)] + [
+        (name.removeprefix("t2m-"), res[name]["generated"])
+        for name in ("t2m-steps25", "t2m-steps10", "t2m-bf16", "t2m-smooth", "t2m-text2.5-smooth")
+    ]
+    for label, m in t2m_rows:
         print(
             f"| {label} | "
             + " | ".join(_fmt(m.get(k)) for k in ("top1", "top2", "top3", "fid", "diversity", "mm_dist"))
             + " |"
         )
+    print("\n## T2M motion sanity (ratio to the ground truth; bounds: root step within 2x, angular speed within 50 %)")
+    print("| row | " + " | ".join(SANITY) + " |")
+    print("|---|" + "---|" * len(SANITY))
+    for label, m in t2m_rows:
+        cells = [_ratio(m.get(k), gt.get(k)) for k in SANITY]
+        print(f"| {label} | " + " | ".join(cells) + " |")
     ratio = trained["top3"]["mean"] / gt["top3"]["mean"]
     print(
         f"\nGT top-3 {gt['top3']['mean']:.3f} (target >= 0.9); generator top-3 / GT = {ratio:.3f} (target >= 0.8); "

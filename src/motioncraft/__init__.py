@@ -20,6 +20,7 @@ _LAZY = {
     "load_motion": "motioncraft.motion.smplx_io",
     "cleanup_feet": "motioncraft.motion.cleanup",
     "cleanup_floor": "motioncraft.motion.cleanup",
+    "cleanup_smooth": "motioncraft.motion.cleanup",
     "export_motion": "motioncraft.export",
     "render_motion": "motioncraft.render",
     "show_motion": "motioncraft.render.notebook",
@@ -29,7 +30,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.errors import MotionCraftError  # noqa: F401
     from motioncraft.export import export_motion  # noqa: F401
     from motioncraft.generation.pipeline import MotionCraft, load  # noqa: F401
-    from motioncraft.motion.cleanup import cleanup_feet, cleanup_floor  # noqa: F401
+    from motioncraft.motion.cleanup import cleanup_feet, cleanup_floor, cleanup_smooth  # noqa: F401
     from motioncraft.motion.motion import Motion  # noqa: F401
     from motioncraft.motion.smplx_io import load_motion  # noqa: F401
     from motioncraft.render import render_motion  # noqa: F401

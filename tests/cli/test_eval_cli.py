@@ -155,3 +155,34 @@ def test_cleanup_scores_the_post_processed_motion_and_is_recorded(setup, tmp_pat
     capsys.readouterr()
     assert motioncraft([*base, "--cleanup", "hands", "--out", str(tmp_path / "bad")]) == 2
     assert "invalid choice: 'hands'" in capsys.readouterr().err
+
+
+def test_guidance_weights_the_generation_and_is_recorded(setup, tmp_path, capsys, monkeypatch):
+    from motioncraft.generation.pipeline import MotionCraft
+
+    asked = []
+    generate_batch = MotionCraft.generate_batch
+
+    def spy(self, *args, **kwargs):
+        asked.append(kwargs.get("guidance"))
+        return generate_batch(self, *args, **kwargs)
+
+    monkeypatch.setattr(MotionCraft, "generate_batch", spy)
+    base = ["eval", "--model", str(setup["model"]), "--repeats", "1", "--steps", "1", "--no-progress", "--device",
+            "cpu", "--data", str(setup["small"]), "--sanity-only"]  # fmt: skip
+    assert motioncraft([*base, "--out", str(tmp_path / "default")]) == 0
+    assert asked and set(map(str, asked)) == {"None"}  # the model's own weights
+    asked.clear()
+    assert motioncraft([*base, "--guidance", "text=4", "--out", str(tmp_path / "four")]) == 0
+    assert asked and all(g == {"text": 4.0} for g in asked)
+    default, four = (json.loads((tmp_path / n / "results.json").read_text()) for n in ("default", "four"))
+    assert default["protocol"]["guidance"] is None and four["protocol"]["guidance"] == {"text": 4.0}
+    assert "guidance text=4" in (tmp_path / "four" / "results.md").read_text()
+    assert "guidance" not in (tmp_path / "default" / "results.md").read_text().split("- protocol:")[1].split("\n")[0]
+    capsys.readouterr()
+    assert motioncraft([*base, "--guidance", "speech=2", "--out", str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown guidance condition(s) speech; this model has: text" in err and "Traceback" not in err
+    assert not (tmp_path / "bad").exists()
+    assert motioncraft([*base, "--guidance", "text", "--out", str(tmp_path / "bad")]) == 2
+    assert "--guidance must look like name=number" in capsys.readouterr().err

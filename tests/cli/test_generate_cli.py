@@ -374,15 +374,15 @@ def test_the_console_command_prints_one_line_and_exits_2(tiny_model, tmp_path):
 
 def test_text_generation_to_npz_skips_the_heavy_imports(tiny_model, tmp_path):
     """The cold path of `generate` stays lean (benchmarks/bench_generate.py): transformers' model stack,
-    torch._dynamo (imported by roma, by a meta-device build, by torch.compile) and scipy.spatial each cost about
-    a second; the training and audio stacks are not needed either."""
+    torch._dynamo (imported by roma, by a meta-device build, by torch.compile), scipy.spatial and scipy.signal (the
+    smooth cleanup's filter) each cost about a second; the training and audio stacks are not needed either."""
     script = (
         "import sys\n"
         "from motioncraft.cli.main import main\n"
         f"code = main(['generate', '--model', {str(tiny_model)!r}, '--text', 'a person walks', '--seconds', '1',"
         f" '--steps', '1', '--no-progress', '--out', {str(tmp_path / 'out')!r}])\n"
         "heavy = sorted(m for m in ('transformers', 'torch._dynamo', 'lightning', 'roma', 'scipy.spatial',"
-        " 'torchmetrics', 'jsonargparse', 'librosa') if m in sys.modules)\n"
+        " 'scipy.signal', 'torchmetrics', 'jsonargparse', 'librosa') if m in sys.modules)\n"
         "print('HEAVY', ','.join(heavy))\n"
         "sys.exit(code)\n"
     )

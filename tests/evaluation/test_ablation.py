@@ -180,6 +180,24 @@ def test_two_rows_train_score_tabulate_and_resume(ablation_data, tmp_path):
     )
     assert sum("reusing the model" in line for line in logs) == 2 and sum("reusing" in line for line in logs) == 4
     assert again["rows"][0]["metrics"] == ablation["rows"][0]["metrics"]
+    # results written before the guidance and cleanup fields existed count as what they ran with (neither)
+    for name in ("full", "both-off"):
+        path = out / name / "eval" / "results.json"
+        written = json.loads(path.read_text())
+        assert written["protocol"]["guidance"] is None and written["protocol"]["cleanup"] == []
+        del written["protocol"]["guidance"], written["protocol"]["cleanup"]
+        path.write_text(json.dumps(written))
+    logs.clear()
+    run_ablation(
+        rows,
+        data=ablation_data["data"],
+        evaluator=ablation_data["evaluator"],
+        out_dir=out,
+        settings=settings,
+        max_steps=2,
+        log=logs.append,
+    )
+    assert sum("reusing" in line for line in logs) == 4
     # another protocol re-scores without retraining
     logs.clear()
     run_ablation(

@@ -362,3 +362,9 @@ def test_settings_are_validated():
         EvalSettings(repeats=0)
     with pytest.raises(ConfigError, match="max_samples"):
         EvalSettings(max_samples=0)
+    # guidance: weights by condition, recorded as floats in name order; none given is the model's own
+    assert EvalSettings(guidance={"text": 3, "music": 2.5}).guidance == {"music": 2.5, "text": 3.0}
+    assert EvalSettings(guidance={}).guidance is None
+    for bad in ({"text": "high"}, {"text": True}, 2.5):
+        with pytest.raises(ConfigError, match="guidance must map condition names to weights"):
+            EvalSettings(guidance=bad)

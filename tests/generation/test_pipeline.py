@@ -176,5 +176,5 @@ def test_cleanups_post_process_the_sampled_motion(pipe):
     floored = pipe.generate("a person walks", seconds=1.0, seed=1, steps=STEPS, cleanup=["floor", "feet"])
     assert floored.meta["cleanup"] == "floor,feet"
     assert torch.equal(floored.data, motioncraft.cleanup_feet(cleanup_floor(raw)).data)
-    with pytest.raises(ConfigError, match="unknown cleanup 'hands'; choose from floor, feet"):
+    with pytest.raises(ConfigError, match="unknown cleanup 'hands'; choose from smooth, floor, feet"):
         pipe.generate("a person walks", seconds=1.0, steps=STEPS, cleanup="hands")

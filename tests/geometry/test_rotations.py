@@ -173,6 +173,19 @@ def test_compose_axis_angle_multiplies_left_to_right(gen):
         rot.compose_axis_angle()
 
 
+def test_nearest_rotation_keeps_rotations_and_projects_averages_onto_them(rotvecs):
+    matrices = _expm(rotvecs)
+    torch.testing.assert_close(rot.nearest_rotation(matrices), matrices, atol=1e-12, rtol=0)
+    # the mean of two rotations about one axis is that axis's rotation by the mean angle, scaled down: projected,
+    # it is the rotation by the mean angle
+    axis = torch.tensor([0.0, 1.0, 0.0], dtype=torch.float64)
+    mean = (_expm(axis * 0.2) + _expm(axis * 1.0)) / 2
+    torch.testing.assert_close(rot.nearest_rotation(mean), _expm(axis * 0.6), atol=1e-12, rtol=0)
+    # a reflection-like average still comes back with determinant +1
+    flipped = rot.nearest_rotation(-matrices)
+    torch.testing.assert_close(torch.linalg.det(flipped), torch.ones(len(rotvecs), dtype=torch.float64))
+
+
 def _geodesic(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return rot.matrix_to_axis_angle(_expm(a).mT @ _expm(b)).norm(dim=-1)
 

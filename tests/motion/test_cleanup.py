@@ -1,4 +1,5 @@
-"""Cleanups: the body stood on the floor by one shift; sliding removed by leg IK, everything else left alone."""
+"""Cleanups: jitter low-passed away, the body stood on the floor by one shift, sliding removed by leg IK, everything
+else left alone."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import torch
 import motioncraft
 from motioncraft.errors import ConfigError
 from motioncraft.evaluation.metrics.sanity import foot_skating, sole_heights
+from motioncraft.geometry.rotations import axis_angle_to_matrix
 from motioncraft.motion import Motion
 from motioncraft.motion.cleanup import (
     LEG_JOINTS,
@@ -18,9 +20,11 @@ from motioncraft.motion.cleanup import (
     cleanup_feet_data,
     cleanup_floor,
     cleanup_names,
+    cleanup_smooth,
+    low_pass,
     toe_contacts,
 )
-from motioncraft.motion.layout import SLICES, joint_dims
+from motioncraft.motion.layout import SLICES, dim_mask, joint_dims
 from motioncraft.motion.representation import HEIGHT_DIM
 from motioncraft.skeleton import JOINT_INDEX, joint_positions
 from motioncraft.skeleton.contact import sole_floor_height
@@ -161,7 +165,7 @@ def test_the_floor_cleanup_stands_a_sunken_or_floating_body_on_the_floor_by_one_
     assert float(reference[45, HEIGHT_DIM] - reference[30, HEIGHT_DIM]) == pytest.approx(0.3, abs=1e-5)
 
 
-def test_cleanups_run_floor_first_and_record_what_ran():
+def test_cleanups_run_smooth_then_floor_then_feet_and_record_what_ran():
     sunk = _sliding_walk()
     sunk[:, HEIGHT_DIM] -= 0.06
     motion = Motion(sunk)
@@ -169,10 +173,84 @@ def test_cleanups_run_floor_first_and_record_what_ran():
     assert both.meta["cleanup"] == "floor,feet"
     assert torch.equal(both.data, cleanup_feet(cleanup_floor(motion)).data)
     assert torch.equal(apply_cleanups(motion, "floor, feet").data, both.data)
+    every = apply_cleanups(motion, "feet,floor,smooth")
+    assert every.meta["cleanup"] == "smooth,floor,feet"
+    assert torch.equal(every.data, cleanup_feet(cleanup_floor(cleanup_smooth(motion))).data)
     assert apply_cleanups(motion, None) is motion and apply_cleanups(motion, []) is motion
     assert cleanup_names("feet") == ("feet",) and cleanup_names(("feet", "floor")) == ("floor", "feet")
-    with pytest.raises(ConfigError, match="unknown cleanup 'hands'; choose from floor, feet"):
+    with pytest.raises(ConfigError, match="unknown cleanup 'hands'; choose from smooth, floor, feet"):
         cleanup_names("floor,hands")
+
+
+def _wave(frames: int = FRAMES, jitter: float = 0.0) -> torch.Tensor:
+    """A walk at 1 m/s, the right elbow bending at 1 Hz and the face at 2 Hz, with a frame-to-frame alternation of
+    ``jitter`` (radians, metres, expression units) on every value."""
+    t = torch.arange(frames, dtype=torch.float64) / 30.0
+    data = torch.zeros(frames, 322, dtype=torch.float64)
+    data[:, SLICES["trans"].start + 2] = t
+    data[:, SLICES["trans"].start + 1] = 0.9
+    data[:, joint_dims(JOINT_INDEX["right_elbow"]).start + 1] = 0.8 * torch.sin(2 * math.pi * t)
+    data[:, SLICES["face_expr"].start] = 0.5 * torch.sin(2 * math.pi * 2.0 * t)
+    data[:, SLICES["betas"].start] = 1.0
+    sign = torch.ones(frames, dtype=torch.float64)
+    sign[1::2] = -1
+    return (data + jitter * sign[:, None]).float()
+
+
+def test_the_smooth_cleanup_removes_frame_to_frame_jitter_and_keeps_the_motion():
+    clean = _wave()
+    smoothed = cleanup_smooth(Motion(_wave(jitter=0.02), meta={"source": "test"}))
+    assert smoothed.meta == {"source": "test", "cleanup": "smooth"}
+    inner = slice(10, -10)  # the filter's ends are padded by reflection; the interior is the textbook response
+    # what the 2nd-order filter run both ways keeps of the 1 Hz elbow and the 2 Hz face (> 99 %), and the walk
+    error = (smoothed.data[inner] - clean[inner]).abs()
+    assert float(error.max()) < 0.01
+    assert float((smoothed.data - clean).abs()[:, SLICES["trans"]].max()) < 0.02
+    assert float(smoothed.data[-1, SLICES["trans"].start + 2]) == pytest.approx(
+        float(clean[-1, SLICES["trans"].start + 2]), abs=0.02
+    )
+
+    # the alternation itself (15 Hz, the Nyquist frequency at 30 fps) is gone: the jerk falls to the clean motion's
+    def jerk(x: torch.Tensor) -> float:
+        return float(x.double().diff(n=3, dim=0)[inner].abs().mean())
+
+    assert jerk(smoothed.data) < 1.5 * jerk(clean) < 0.05 * jerk(_wave(jitter=0.02))
+
+
+def test_the_smooth_cleanup_filters_rotations_as_rotations():
+    data = torch.zeros(FRAMES, 322)
+    # a root turned 179.9 degrees about y, its axis-angle flipping sign every other frame (the same rotations, but a
+    # value-wise filter would average them to no rotation at all)
+    angle = math.pi - 0.002
+    data[0::2, SLICES["root_orient"].start + 1] = angle
+    data[1::2, SLICES["root_orient"].start + 1] = -(2 * math.pi - angle)
+    smoothed = cleanup_smooth(Motion(data)).data
+    turned = axis_angle_to_matrix(smoothed[:, SLICES["root_orient"]].double())
+    expected = axis_angle_to_matrix(data[:1, SLICES["root_orient"]].double())
+    assert torch.allclose(turned, expected.expand_as(turned), atol=1e-5)
+    # every filtered joint rotation is a rotation again
+    wave = cleanup_smooth(Motion(_wave(jitter=0.3))).data
+    matrices = axis_angle_to_matrix(wave[:, SLICES["pose_body"]].double().unflatten(-1, (21, 3)))
+    eye = torch.eye(3, dtype=torch.float64).expand_as(matrices)
+    assert torch.allclose(matrices @ matrices.transpose(-1, -2), eye, atol=1e-6)
+
+
+def test_the_smooth_cleanup_leaves_absent_values_and_short_clips_alone():
+    present = dim_mask(["pose_body", "trans"])
+    data = _wave(jitter=0.02)
+    data[:, ~present] = 0.0
+    smoothed = cleanup_smooth(Motion(data, present=present)).data
+    assert torch.equal(smoothed[:, ~present], data[:, ~present])
+    assert not torch.equal(smoothed[:, present], data[:, present])
+    for frames in (1, 2):
+        short = _wave(frames, jitter=0.02)
+        assert torch.equal(cleanup_smooth(Motion(short)).data, short)
+    few = cleanup_smooth(Motion(_wave(5, jitter=0.02))).data  # shorter than the filter's default pad
+    assert few.shape == (5, 322) and bool(torch.isfinite(few).all())
+    with pytest.raises(ConfigError, match=r"cutoff must be between 0 and half the frame rate \(15 Hz\), got 20"):
+        cleanup_smooth(Motion(data), cutoff=20.0)
+    with pytest.raises(ConfigError, match="got 0"):
+        low_pass(data, 30.0, cutoff=0)
 
 
 def test_the_floor_cleanup_stands_the_body_files_carry_when_betas_vary_per_frame():

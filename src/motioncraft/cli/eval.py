@@ -65,6 +65,12 @@ def add_protocol_arguments(
         help="generation precision: bf16 = bfloat16 autocast (default fp32)",
     )
     group.add_argument(
+        "--guidance",
+        default=None,
+        help="constant guidance weights by condition, as `motioncraft generate --guidance`, e.g. text=2.5 "
+        "(default: the model's; text: the authors' schedule 1 + 6.5 t/T)",
+    )
+    group.add_argument(
         "--guidance-form",
         default=DEFAULT_GUIDANCE_FORM,
         choices=list(GUIDANCE_FORMS),
@@ -197,6 +203,7 @@ def progress_bar(description: str, *, enabled: bool = True) -> Iterator[Callable
 
 def settings_from_args(args: argparse.Namespace, **fixed: typing.Any):
     """:class:`~motioncraft.evaluation.runner.EvalSettings` from the parsed protocol flags."""
+    from motioncraft.cli.parsing import parse_pairs
     from motioncraft.evaluation.runner import EvalSettings
 
     values = {
@@ -205,6 +212,7 @@ def settings_from_args(args: argparse.Namespace, **fixed: typing.Any):
         "steps": args.steps,
         "sampler": args.sampler,
         "precision": args.precision,
+        "guidance": parse_pairs(args.guidance, "--guidance") or None,
         "guidance_form": args.guidance_form,
         "seed": args.seed,
         "batch_size": args.batch_size,

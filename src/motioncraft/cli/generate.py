@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from motioncraft.cli.errors import PROG
-from motioncraft.cli.parsing import CommandParser
+from motioncraft.cli.parsing import CommandParser, parse_pairs
 from motioncraft.errors import ConfigError, OutputExistsError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -122,30 +122,15 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=None,
         choices=list(CLEANUPS),
-        help="post-process the motion (repeatable; run floor first): floor = move the whole body up or down so its "
-        "soles stand on the floor, feet = remove foot sliding (toes pinned during contacts by leg IK)",
+        help="post-process the motion (repeatable; run in this order): smooth = low-pass every value at 6 Hz "
+        "(removes frame-to-frame jitter), floor = move the whole body up or down so its soles stand on the floor, "
+        "feet = remove foot sliding (toes pinned during contacts by leg IK)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     from motioncraft.cli.constraints import add_arguments
 
     add_arguments(p)
     return p
-
-
-def parse_pairs(value: str | None, what: str) -> dict[str, float]:
-    """``"text=2.5,speech=2"`` → ``{"text": 2.5, "speech": 2.0}``."""
-    if not value:
-        return {}
-    out = {}
-    for item in value.split(","):
-        key, sep, number = item.partition("=")
-        try:
-            if not sep:
-                raise ValueError
-            out[key.strip()] = float(number)
-        except ValueError:
-            raise ConfigError(f"{what} must look like name=number,name=number; got {value!r}") from None
-    return out
 
 
 def parse_formats(value: str) -> list[str]:

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 from motioncraft.errors import ConfigError
 
-__all__ = ["CommandParser", "ConfigErrorParser", "plain_text"]
+__all__ = ["CommandParser", "ConfigErrorParser", "parse_pairs", "plain_text"]
 
 # :role:`~pkg.mod.name` or :role:`name` (Sphinx cross-references)
 _ROLE = re.compile(r":[a-z]+(?::[a-z]+)?:`(~?)([^`<]*?)(?:\s*<[^`>]*>)?`")
@@ -83,3 +83,19 @@ class ConfigErrorParser(CommandParser):
 
     def error(self, message: str) -> typing.NoReturn:
         raise ConfigError(f"{self.prog}: {message} (see --help)")
+
+
+def parse_pairs(value: str | None, what: str) -> dict[str, float]:
+    """``"text=2.5,speech=2"`` → ``{"text": 2.5, "speech": 2.0}``."""
+    if not value:
+        return {}
+    out = {}
+    for item in value.split(","):
+        key, sep, number = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[key.strip()] = float(number)
+        except ValueError:
+            raise ConfigError(f"{what} must look like name=number,name=number; got {value!r}") from None
+    return out

@@ -2,9 +2,9 @@
 
 1. build the synthetic dataset, 2. train a small backbone (stage 1), 3. train the speech and the music
 branches on it (stage 2), 4. generate from a text prompt, a synthetic speech clip and a synthetic music
-clip, each stood on the floor (``--cleanup floor``), writing npz, bvh and mp4 (with sound) for each into
-``OUT/results``. Steps that already finished
-are reused, so an interrupted quick start resumes where it stopped.
+clip, each low-passed and stood on the floor (``--cleanup smooth --cleanup floor``), writing npz, bvh and mp4
+(with sound) for each into ``OUT/results``. Steps that already finished are reused, so an interrupted quick start
+resumes where it stopped.
 """
 
 from __future__ import annotations
@@ -125,7 +125,10 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
         str(args.seed),
         "--format",
         "npz,bvh,mp4",
-        "--cleanup",  # the small model sinks the body 1-8 cm into the floor (benchmarks/RESULTS.md)
+        # the small model shakes the body from frame to frame and sinks it 1-8 cm into the floor (benchmarks/RESULTS.md)
+        "--cleanup",
+        "smooth",
+        "--cleanup",
         "floor",
         "--overwrite",
         "--out",

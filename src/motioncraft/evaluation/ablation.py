@@ -301,7 +301,7 @@ def run_ablation(
 
 
 #: protocol fields that results written before them lack, with the value those results ran with
-_UNRECORDED: dict[str, Any] = {"cleanup": []}
+_UNRECORDED: dict[str, Any] = {"cleanup": [], "guidance": None}
 
 
 def _reusable(path: Path, settings: EvalSettings, data: str | Path, evaluator: str | Path) -> dict[str, Any] | None:

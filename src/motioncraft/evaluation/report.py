@@ -210,6 +210,8 @@ def _provenance(results: Mapping[str, Any]) -> list[str]:
     ranking = f"; R-Precision in batches of {protocol['r_precision_batch']}" if "top1" in results["metrics"] else ""
     form = protocol.get("guidance_form")
     guided = f"; {form} text+control guidance" if form and branches and not model.get("conditioning") else ""
+    if protocol.get("guidance"):
+        guided += "; guidance " + ",".join(f"{k}={v:g}" for k, v in protocol["guidance"].items())
     if protocol.get("cleanup"):
         guided += f"; cleanup {','.join(protocol['cleanup'])}"
     return [

@@ -118,6 +118,9 @@ class EvalSettings:
     precision: str = "fp32"
     #: how text and a control signal are guided together: "nested" or "independent" (modality tasks)
     guidance_form: str = DEFAULT_GUIDANCE_FORM
+    #: constant guidance weights by condition (``{"text": 2.5}``), as ``generate(guidance=...)``; None: the model's
+    #: (text: the authors' schedule ``1 + 6.5·t/T``; a branch: its plugin's weight)
+    guidance: Mapping[str, float] | None = None
     seed: int = 0
     #: generation batch size (T2M prompts per sampler call)
     batch_size: int = 32
@@ -164,6 +167,13 @@ class EvalSettings:
         for name in ("text_only", "sanity_only"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if self.guidance is not None:
+            if not isinstance(self.guidance, Mapping) or not all(
+                isinstance(k, str) and not isinstance(v, bool) and isinstance(v, int | float)
+                for k, v in self.guidance.items()
+            ):
+                raise ConfigError(f"guidance must map condition names to weights, got {self.guidance!r}")
+            object.__setattr__(self, "guidance", {k: float(v) for k, v in sorted(self.guidance.items())} or None)
         from motioncraft.motion.cleanup import cleanup_names
 
         object.__setattr__(self, "cleanup", cleanup_names(self.cleanup))
@@ -366,7 +376,14 @@ def evaluate(
     store = data if isinstance(data, MotionStore) else MotionStore.open(data)
     generator, info = _as_generator(generator, settings, model_info)
     if isinstance(generator, PipelineGenerator):  # record what ran, not "the model's default"
-        settings = replace(settings, steps=generator.steps, sampler=generator.sampler)
+        guidance = generator.guidance
+        if isinstance(guidance, int | float) and not isinstance(guidance, bool):
+            guidance = {"text": float(guidance)}
+        settings = replace(settings, steps=generator.steps, sampler=generator.sampler, guidance=guidance)
+        unknown = sorted(set(settings.guidance or {}) - {"text", *generator.modalities})
+        if unknown:  # before the evaluator and the real motions are loaded
+            known = ", ".join(["text", *generator.modalities])
+            raise ConfigError(f"unknown guidance condition(s) {', '.join(unknown)}; this model has: {known}")
     if settings.text_only and spec.modality is None:
         raise ConfigError(f"text_only is for the tasks of a control modality (--modality NAME), not {spec.name}")
     if settings.text_only and spec.modality in getattr(generator, "modalities", ()):
@@ -498,6 +515,7 @@ def _as_generator(
             sampler=settings.sampler,
             precision=settings.precision,
             text_only=settings.text_only,
+            guidance=settings.guidance,
             guidance_form=settings.guidance_form,
             cleanup=settings.cleanup,
         )

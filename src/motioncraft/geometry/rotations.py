@@ -64,6 +64,7 @@ __all__ = [
     "matrix_to_axis_angle",
     "matrix_to_quaternion",
     "matrix_to_rot6d",
+    "nearest_rotation",
     "quaternion_to_axis_angle",
     "quaternion_to_matrix",
     "rot6d_to_axis_angle",
@@ -100,6 +101,12 @@ def axis_angle_to_matrix(axis_angle: Tensor) -> Tensor:
 def matrix_to_axis_angle(matrix: Tensor) -> Tensor:
     """``(..., 3, 3)`` rotation matrix -> ``(..., 3)`` axis-angle, angle in [0, pi] (``roma.rotmat_to_rotvec``)."""
     return roma.rotmat_to_rotvec(matrix)
+
+
+def nearest_rotation(matrix: Tensor) -> Tensor:
+    """``(..., 3, 3)`` matrices -> the nearest rotation matrices in the Frobenius norm (``roma.special_procrustes``,
+    an SVD with the determinant's sign fixed): how a weighted sum of rotation matrices is brought back to SO(3)."""
+    return roma.special_procrustes(matrix)
 
 
 def axis_angle_to_quaternion(axis_angle: Tensor, *, scalar_first: bool = False) -> Tensor:

@@ -1,5 +1,16 @@
-"""Post-processing of sampled motion: the body stood on the floor (``cleanup="floor"``) and foot sliding removed
-(``cleanup="feet"``).
+"""Post-processing of sampled motion: frame-to-frame jitter filtered out (``cleanup="smooth"``), the body stood on
+the floor (``cleanup="floor"``) and foot sliding removed (``cleanup="feet"``).
+
+**Smooth.** A small denoiser leaves part of the last sampling steps' noise in its output: the body shakes from
+frame to frame, at several times the real motion's jerk (benchmarks/RESULTS.md, "Jitter filtered
+out"). :func:`cleanup_smooth` low-passes every present value over time with the filter biomechanics uses for
+captured markers (Winter, *Biomechanics and Motor Control of Human Movement*): a 2nd-order Butterworth run
+forwards and backwards (zero phase, 4th-order roll-off; ``scipy.signal.butter`` + ``sosfiltfilt``) at
+:data:`SMOOTH_CUTOFF` Hz. Rotations are filtered as rotation matrices and projected back onto the nearest
+rotation (an SVD), so there is no angle wrap or quaternion sign to unwind; translation, expression and shape
+values are filtered as they are. At 6 Hz the filter keeps 96 % of a 3 Hz motion's amplitude and 3 % of a 10 Hz one,
+and removes a frame-to-frame alternation (15 Hz at 30 fps). Human motion has little above 6 Hz, so a captured
+clip changes little (RESULTS.md has the figures).
 
 **Floor.** A denoiser that prices the root height as one value of 322 can place the whole body centimetres off
 the floor: the small models sink it 1-8 cm, so the feet are under the floor in most frames (benchmarks/RESULTS.md,
@@ -37,14 +48,14 @@ leg's reach leaves the leg straight, pointing at it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import torch
 from torch import Tensor
 
 from motioncraft.errors import ConfigError
-from motioncraft.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle
-from motioncraft.motion.layout import FPS, FRAME_DIM, SLICES, joint_dims
+from motioncraft.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, nearest_rotation
+from motioncraft.motion.layout import FPS, FRAME_DIM, ROTATION_SLICES, SLICES, joint_dims
 from motioncraft.motion.motion import Motion
 from motioncraft.motion.representation import HEIGHT_DIM
 from motioncraft.skeleton.contact import sole_floor_height
@@ -61,6 +72,7 @@ __all__ = [
     "LEG_JOINTS",
     "MAX_CORRECTION",
     "MIN_CONTACT_FRAMES",
+    "SMOOTH_CUTOFF",
     "STAY_HEIGHT",
     "STAY_SPEED",
     "apply_cleanups",
@@ -68,12 +80,16 @@ __all__ = [
     "cleanup_feet_data",
     "cleanup_floor",
     "cleanup_names",
+    "cleanup_smooth",
+    "low_pass",
     "toe_contacts",
 ]
 
 #: the cleanups ``generate(cleanup=...)`` and ``motioncraft generate --cleanup`` accept, in the order they run
-#: (the feet are pinned where they touch the floor, so the body is stood on it first)
-CLEANUPS: tuple[str, ...] = ("floor", "feet")
+#: (the floor is found from the filtered soles, and the feet are pinned where they touch the floor)
+CLEANUPS: tuple[str, ...] = ("smooth", "floor", "feet")
+#: the smooth cleanup's low-pass cutoff (Hz): Winter's for captured gait, well above a gesture's beat (1-3 Hz)
+SMOOTH_CUTOFF = 6.0
 #: a toe whose sole is this close (m) to the floor and slower than :data:`ENTER_SPEED` (m/s) starts a contact
 ENTER_HEIGHT = 0.05
 ENTER_SPEED = 1.0
@@ -294,6 +310,59 @@ def cleanup_floor(motion: Motion, *, floor: float = 0.0) -> Motion:
     return _cleaned(motion, data, "floor")
 
 
+def low_pass(x: Tensor, fps: float, cutoff: float = SMOOTH_CUTOFF) -> Tensor:
+    """``x`` ``(F, ...)`` low-passed along frames: a 2nd-order Butterworth at ``cutoff`` Hz run forwards and
+    backwards (zero phase), computed in float64 and returned in ``x``'s dtype. The ends are padded by odd reflection
+    (``sosfiltfilt``'s default, which keeps a clip's end values and its end slopes); a clip shorter than the
+    default pad is padded by what it has, and one of fewer than 3 frames is returned as it is."""
+    _check_cutoff(cutoff, fps)
+    frames = x.shape[0]
+    if frames < 3:
+        return x.clone()
+    from scipy.signal import butter, sosfiltfilt  # scipy.signal takes about 1 s to import; only this needs it
+
+    sos = butter(2, cutoff, fs=fps, output="sos")
+    pad = min(frames - 1, 3 * (2 * len(sos) + 1))  # sosfiltfilt's default pad for sections of full order
+    values = x.detach().cpu().double().reshape(frames, -1).numpy()
+    out = sosfiltfilt(sos, values, axis=0, padlen=pad)
+    return torch.from_numpy(out.copy()).reshape(x.shape).to(x.dtype).to(x.device)
+
+
+def _check_cutoff(cutoff: float, fps: float) -> None:
+    if not 0 < cutoff < fps / 2:
+        raise ConfigError(
+            f"the smoothing cutoff must be between 0 and half the frame rate ({fps / 2:g} Hz), got {cutoff:g}"
+        )
+
+
+def cleanup_smooth(motion: Motion, *, cutoff: float = SMOOTH_CUTOFF) -> Motion:
+    """``motion`` with its frame-to-frame jitter filtered out: every present value low-passed at ``cutoff`` Hz
+    (:func:`low_pass`), rotations as rotation matrices projected back onto the nearest rotation; absent values and
+    clips of fewer than 3 frames are left as they are.
+
+    Every frame may move, constrained ones too (a keyframe moves by what the filter takes from it: little for a
+    pose held or reached smoothly, more for a pose snapped to in one frame). The result's ``meta["cleanup"]``
+    records ``"smooth"``. See :mod:`motioncraft.motion.cleanup` for the method.
+    """
+    _check_cutoff(cutoff, motion.fps)
+    assert motion.present is not None  # __post_init__ turns None into the all-present mask
+    data = motion.data.clone()
+    if motion.num_frames < 3:
+        return _cleaned(motion, data, "smooth")
+    present = motion.present.to(data.device)
+    linear = present.clone()
+    for name in ROTATION_SLICES:
+        dims = SLICES[name]
+        linear[dims] = False
+        if bool(present[dims].any()):
+            matrices = axis_angle_to_matrix(data[:, dims].double().unflatten(-1, (-1, 3)))
+            rotations = nearest_rotation(low_pass(matrices, motion.fps, cutoff))
+            data[:, dims] = matrix_to_axis_angle(rotations).flatten(-2).to(data.dtype)
+    data[:, linear] = low_pass(data[:, linear], motion.fps, cutoff)
+    data[:, ~present] = motion.data[:, ~present]
+    return _cleaned(motion, data, "smooth")
+
+
 def cleanup_names(cleanup: str | Sequence[str] | None) -> tuple[str, ...]:
     """The cleanups ``cleanup`` asks for, in the order they run: a name, comma-separated names or a sequence of
     names of :data:`CLEANUPS` (``None`` or empty: none). An unknown name is a :class:`ConfigError`."""
@@ -311,7 +380,7 @@ def apply_cleanups(motion: Motion, cleanup: str | Sequence[str] | None) -> Motio
     """``motion`` post-processed by each cleanup ``cleanup`` names (:func:`cleanup_names`), in :data:`CLEANUPS`
     order; ``meta["cleanup"]`` lists what ran, comma-separated."""
     for name in cleanup_names(cleanup):
-        motion = cleanup_floor(motion) if name == "floor" else cleanup_feet(motion)
+        motion = _CLEANUP_FUNCTIONS[name](motion)
     return motion
 
 
@@ -320,3 +389,10 @@ def _cleaned(motion: Motion, data: Tensor, name: str) -> Motion:
     done = [n for n in str(motion.meta.get("cleanup", "")).split(",") if n]
     meta = {**motion.meta, "cleanup": ",".join([*done, name])}
     return Motion(data.contiguous(), motion.fps, motion.present.clone(), meta)
+
+
+_CLEANUP_FUNCTIONS: dict[str, Callable[[Motion], Motion]] = {
+    "smooth": cleanup_smooth,
+    "floor": cleanup_floor,
+    "feet": cleanup_feet,
+}
