@@ -127,15 +127,20 @@ def test_two_rows_train_score_tabulate_and_resume(ablation_data, tmp_path):
     out = tmp_path / "out"
     settings = EvalSettings(repeats=2, steps=1)
     logs: list[str] = []
-    ablation = run_ablation(
-        rows,
-        data=ablation_data["data"],
-        evaluator=ablation_data["evaluator"],
-        out_dir=out,
-        settings=settings,
-        max_steps=2,
-        log=logs.append,
-    )
+
+    def run() -> dict:
+        logs.clear()
+        return run_ablation(
+            rows,
+            data=ablation_data["data"],
+            evaluator=ablation_data["evaluator"],
+            out_dir=out,
+            settings=settings,
+            max_steps=2,
+            log=logs.append,
+        )
+
+    ablation = run()
 
     assert [r["name"] for r in ablation["rows"]] == ["full", "both-off"]
     full, off = ablation["rows"]
@@ -168,16 +173,7 @@ def test_two_rows_train_score_tabulate_and_resume(ablation_data, tmp_path):
     assert "## (b) Scaling" not in table  # no row of another size
 
     # a second run reuses both models and both results
-    logs.clear()
-    again = run_ablation(
-        rows,
-        data=ablation_data["data"],
-        evaluator=ablation_data["evaluator"],
-        out_dir=out,
-        settings=settings,
-        max_steps=2,
-        log=logs.append,
-    )
+    again = run()
     assert sum("reusing the model" in line for line in logs) == 2 and sum("reusing" in line for line in logs) == 4
     assert again["rows"][0]["metrics"] == ablation["rows"][0]["metrics"]
     # results written before the guidance and cleanup fields existed count as what they ran with (neither)
@@ -187,16 +183,7 @@ def test_two_rows_train_score_tabulate_and_resume(ablation_data, tmp_path):
         assert written["protocol"]["guidance"] is None and written["protocol"]["cleanup"] == []
         del written["protocol"]["guidance"], written["protocol"]["cleanup"]
         path.write_text(json.dumps(written))
-    logs.clear()
-    run_ablation(
-        rows,
-        data=ablation_data["data"],
-        evaluator=ablation_data["evaluator"],
-        out_dir=out,
-        settings=settings,
-        max_steps=2,
-        log=logs.append,
-    )
+    run()
     assert sum("reusing" in line for line in logs) == 4
     # another protocol re-scores without retraining
     logs.clear()
