@@ -212,6 +212,16 @@ def test_max_samples_and_small_splits_are_config_errors(setup, pipeline, tmp_pat
         evaluate(pipeline, small, EvalSettings(repeats=1, steps=1), evaluator=evaluator)
 
 
+def test_a_generators_own_guidance_is_recorded_and_checked_before_scoring(setup, pipeline):
+    from motioncraft.evaluation.runner import PipelineGenerator
+
+    settings = EvalSettings(repeats=1, steps=1, max_samples=4, sanity_only=True)
+    results = evaluate(PipelineGenerator(pipeline, steps=1, guidance=3), setup["data"], settings)
+    assert results["protocol"]["guidance"] == {"text": 3.0}  # what ran, a bare weight being text's
+    with pytest.raises(ConfigError, match=r"unknown guidance condition\(s\) music; this model has: text"):
+        evaluate(PipelineGenerator(pipeline, steps=1, guidance={"music": 2.0}), setup["data"], settings)
+
+
 def test_clips_too_short_are_counted_and_can_make_the_split_too_small(pipeline, tmp_path):
     data = write_eval_dataset(tmp_path / "short", test=40, frames=(20, 50), seed=3)
     evaluator = save_tiny_evaluator(tmp_path / "eval", data)
