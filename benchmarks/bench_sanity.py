@@ -10,13 +10,14 @@ Every figure comes from the code of ``motioncraft eval`` (:func:`~motioncraft.ev
 1. **Ground truth** of each task's whole test split (t2m clips, s2g 64-frame and m2d 120-frame windows): the
    ground-truth row of ``evaluate`` (run with a generator that hands back the real motions, so nothing is
    generated), its floor and mean joint speeds.
-2. **The quick start's examples** (``motioncraft quickstart``): the walk prompt for 6 s, the first test speech
-   clip with "a person is giving a speech", the first test music clip. ``--results`` reads the ``motion.npz``
-   files the quick start wrote; without it they are generated the same way (``--seed``, ``--steps``). Each is
-   scored against its task's ground truth (same floor; energy = its mean joint speed over the test split's),
-   and the text example's travel against the median travel of the *training* clips whose first action is
-   "walk forward" (whole clips), and of those whose first caption says "walks forward" (which in the
-   synthetic captions also describes crouch walks: "walks forward crouching").
+2. **The quick start's examples** (``motioncraft quickstart``): its text timeline (walk, then wave) for 6 s,
+   the first test speech clip with "a person is giving a speech", the first test music clip. ``--results``
+   reads the ``motion.npz`` files the quick start wrote; without it they are generated the same way
+   (``--seed``, ``--steps``, the quick start's cleanups). Each is scored against its task's ground truth (same
+   floor; energy = its mean joint speed over the test split's), and the text example's travel against the
+   median travel of the *training* clips whose first action is "walk forward" (whole clips), and of those whose
+   first caption says "walks forward" (which in the synthetic captions also describes crouch walks: "walks
+   forward crouching").
 3. With ``--test-split N``: the model on the first ``N`` test items of each task (``motioncraft eval
    --sanity-only --max-samples N``): text-to-motion from the captions, speech with the speech branch, music
    with the music branch, each beside its ground-truth row, and the t2m "walk forward" travel group.
@@ -32,9 +33,6 @@ from typing import Any
 
 import torch
 
-#: the quick start's text prompt, seconds and speech caption (``motioncraft.cli.quickstart``)
-TEXT_PROMPT = "a person walks forward and waves with the right hand"
-TEXT_SECONDS = 6.0
 SPEECH_CAPTION = "a person is giving a speech"
 WALK_GROUP = "walk forward"
 WALK_CAPTION = "walks forward"
@@ -76,6 +74,7 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args()
 
+    from motioncraft.cli.quickstart import TEXT_TIMELINE
     from motioncraft.data.store import MotionStore
     from motioncraft.evaluation.report import format_number, format_summary, sanity_table
     from motioncraft.evaluation.runner import EvalSettings, evaluate
@@ -112,7 +111,8 @@ def main() -> None:
         from motioncraft.evaluation.sanity import travel_group
 
         text = float(_score(examples["text"], truth["text"])["root_travel"])
-        print(f"\nText example '{TEXT_PROMPT}' ({examples['text'].shape[0] / 30:.1f} s): root travel {text:.2f} m")
+        timeline = ", then ".join(f"'{t}' from {at:g} s" for t, at in TEXT_TIMELINE)
+        print(f"\nText example {timeline} ({examples['text'].shape[0] / 30:.1f} s): root travel {text:.2f} m")
         for what, keep in (
             (f"first action is '{WALK_GROUP}'", lambda info: travel_group(info) == WALK_GROUP),
             (f"first caption says '{WALK_CAPTION}'", lambda info: WALK_CAPTION in info.captions[0].lower()),
@@ -176,16 +176,18 @@ def _examples(args: argparse.Namespace, store: Any, pipelines: dict[str, Any]) -
             if path.is_file():
                 out[name] = Motion.load(path).data.double()
         return out
+    from motioncraft.cli.quickstart import CLEANUP, TEXT_SECONDS, TEXT_TIMELINE
+
     clips = _test_clips(store)
     inputs = {
-        "text": {"text": TEXT_PROMPT, "seconds": TEXT_SECONDS},
+        "text": {"text": [t for t, _ in TEXT_TIMELINE], "at": [at for _, at in TEXT_TIMELINE], "seconds": TEXT_SECONDS},
         "speech": {"text": SPEECH_CAPTION, "speech": clips.get("speech")},
         "music": {"music": clips.get("music")},
     }
     out = {}
     for name, kwargs in inputs.items():
         if name in pipelines and all(v is not None for v in kwargs.values()):
-            motion = pipelines[name].generate(**kwargs, seed=args.seed, steps=args.steps)
+            motion = pipelines[name].generate(**kwargs, seed=args.seed, steps=args.steps, cleanup=CLEANUP)
             out[name] = motion.data.double().cpu()
     return out
 

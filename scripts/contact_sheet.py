@@ -25,7 +25,10 @@ def title(name: str, folder: Path, seconds: float) -> str:
         record = json.loads((folder / "motion.json").read_text())
     except (OSError, ValueError):
         return f"{name} ({seconds:.1f} s)"
-    parts = [f'"{step["text"]}"' for step in record.get("timeline") or [] if step.get("text")]
+    steps = [step for step in record.get("timeline") or [] if step.get("text")]
+    timed = len(steps) > 1  # a prompt timeline: say when each caption starts
+    prompts = [f'"{step["text"]}"' + (f" from {step.get('at', 0):g} s" if timed else "") for step in steps]
+    parts = [", then ".join(prompts)] if prompts else []
     for modality, given in (record.get("inputs") or {}).items():
         source = given.get("path") or given.get("file") if isinstance(given, dict) else None
         if source:

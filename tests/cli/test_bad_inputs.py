@@ -332,6 +332,12 @@ CASES: dict[str, Build] = {
         ["notes.npz"],
         o / "copy.yaml",
     ),
+    # quickstart: a text timeline that cannot be generated fails before the dataset is built
+    "quickstart-timeline-past-the-end": lambda f, o: (
+        ["quickstart", "--out", o / "qs", "--text", "a person walks", "--text", "a person sits", "--at", "0,7"],
+        ["7.0 s", "6.0 s"],
+        o / "qs",
+    ),
     # plugins
     "plugins-doctor-unknown": lambda f, o: (["plugins", "doctor", "telepathy"], ["telepathy"], None),
 }

@@ -1,8 +1,8 @@
 """``motioncraft quickstart``: the whole pipeline on the bundled synthetic dataset, on a laptop CPU.
 
 1. build the synthetic dataset, 2. train a small backbone (stage 1), 3. train the speech and the music
-branches on it (stage 2), 4. generate from a text prompt, a synthetic speech clip and a synthetic music
-clip, each low-passed and stood on the floor (``--cleanup smooth --cleanup floor``), writing npz, bvh and mp4
+branches on it (stage 2), 4. generate from a prompt timeline (walk, then wave), a synthetic speech clip and a
+synthetic music clip, each low-passed and stood on the floor (``--cleanup smooth --cleanup floor``), writing npz, bvh and mp4
 (with sound) for each into ``OUT/results``. Steps that already finished are reused, so an interrupted quick start
 resumes where it stopped.
 """
@@ -20,7 +20,18 @@ from motioncraft.cli.parsing import CommandParser
 if TYPE_CHECKING:  # pragma: no cover
     from motioncraft.plugins.registry import Registry
 
-TEXT_PROMPT = "a person walks forward and waves with the right hand"
+#: The text example: a prompt timeline of (caption, start second) over :data:`TEXT_SECONDS`, walking and then waving.
+#: The one caption "a person walks forward and waves with the right hand" makes the quick start's 400-step model
+#: glide with its legs still: it has not learnt to order two actions named in one sentence (benchmarks/RESULTS.md,
+#: "The walker's legs: one caption for two actions").
+TEXT_TIMELINE: tuple[tuple[str, float], ...] = (
+    ("a person walks forward", 0.0),
+    ("a person waves with the right hand", 3.5),
+)
+TEXT_SECONDS = 6.0
+#: The cleanups every example gets: the small model shakes the body from frame to frame and sinks it 1-8 cm into
+#: the floor (benchmarks/RESULTS.md, "Jitter filtered out" and "Feet under the floor").
+CLEANUP = ("smooth", "floor")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,7 +45,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--steps", type=int, default=50, help="sampling steps when generating (default %(default)s)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--text", default=TEXT_PROMPT, help="the prompt of the text example")
+    p.add_argument(
+        "--text",
+        action="append",
+        default=None,
+        help="caption of the text example; repeat with --at for a timeline (default: "
+        + ", then ".join(f"{t!r} from {at:g} s" for t, at in TEXT_TIMELINE)
+        + f", {TEXT_SECONDS:g} s in all)",
+    )
+    p.add_argument("--at", default=None, help="start seconds of each --text, comma-separated (e.g. 0,3.5)")
     p.add_argument("--retrain", action="store_true", help="train again even when a finished model exists")
     return p
 
@@ -42,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str], *, registry: Registry | None = None) -> int:
     """Run ``motioncraft quickstart``; its training and generation steps share ``registry`` (default: discovered)."""
     args = build_parser().parse_args(argv)
+    text_args = _text_example(args.text, args.at)  # a bad timeline fails before anything is trained
     from rich.console import Console
 
     from motioncraft.plugins.registry import Registry
@@ -125,15 +145,11 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
         str(args.seed),
         "--format",
         "npz,bvh,mp4",
-        # the small model shakes the body from frame to frame and sinks it 1-8 cm into the floor (benchmarks/RESULTS.md)
-        "--cleanup",
-        "smooth",
-        "--cleanup",
-        "floor",
+        *(a for name in CLEANUP for a in ("--cleanup", name)),
         "--overwrite",
         "--out",
     ]
-    generate([*base, str(results / "text"), "--text", args.text, "--seconds", "6"], registry=registry)
+    generate([*base, str(results / "text"), *text_args, "--seconds", f"{TEXT_SECONDS:g}"], registry=registry)
     generate(
         [
             *base,
@@ -154,6 +170,25 @@ def main(argv: list[str], *, registry: Registry | None = None) -> int:
     console.rule(f"done in {time.perf_counter() - started:.0f} s")
     print(f"results: {results.resolve()}")
     return 0
+
+
+def _text_example(texts: list[str] | None, at: str | None) -> list[str]:
+    """The ``motioncraft generate`` arguments of the text example (``--text … [--at …]``), checked as a timeline."""
+    from motioncraft.errors import ConfigError
+    from motioncraft.generation.timeline import build_timeline, frame_spans, parse_at
+    from motioncraft.layout import FPS
+
+    if texts is None:
+        if at is not None:
+            raise ConfigError("--at needs one --text per start time")
+        texts, starts = [t for t, _ in TEXT_TIMELINE], [s for _, s in TEXT_TIMELINE]
+    else:
+        starts = parse_at(at) if at is not None else None  # None: the prompts share the time evenly
+    frame_spans(build_timeline(list(texts), starts, TEXT_SECONDS), round(TEXT_SECONDS * FPS), FPS)
+    out = [a for t in texts for a in ("--text", t)]
+    if starts is not None:
+        out += ["--at", ",".join(f"{s:g}" for s in starts)]
+    return out
 
 
 def first_test_recordings(store: Any) -> dict[str, Path]:
