@@ -35,15 +35,17 @@ PAPER_ROWS = {
 }
 
 
-#: the model-space rows (canonical windows, root encoding, velocity loss weight, loss weights), all Tiny with both graphs
+#: the model-space rows (canonical windows, root encoding, velocity loss weight, loss weights, prediction), all Tiny
+#: with both graphs
 SPACE_ROWS = {
-    "space-paper": (False, "absolute", 0.0, {}),
-    "space-canonical": (True, "absolute", 0.0, {}),
-    "space-no-vel-loss": (True, "velocity", 0.0, {}),
-    "space-vel-loss-only": (False, "absolute", 1.0, {}),
-    "space-trans-weight": (True, "velocity", 1.0, {"trans": 10.0}),
+    "space-paper": (False, "absolute", 0.0, {}, "x0"),
+    "space-canonical": (True, "absolute", 0.0, {}, "x0"),
+    "space-no-vel-loss": (True, "velocity", 0.0, {}, "x0"),
+    "space-vel-loss-only": (False, "absolute", 1.0, {}, "x0"),
+    "space-trans-weight": (True, "velocity", 1.0, {"trans": 10.0}, "x0"),
+    "space-v-prediction": (True, "velocity", 1.0, {}, "v"),
 }
-DEFAULT_SPACE = (True, "velocity", 1.0, {})
+DEFAULT_SPACE = (True, "velocity", 1.0, {}, "x0")
 
 
 def test_the_shipped_rows_are_the_papers_and_the_model_space_rows():
@@ -68,8 +70,9 @@ def test_every_ablation_recipe_parses_and_instantiates(name, tmp_path):
     static, dynamic, _ = PAPER_ROWS.get(name, (True, True, "tiny"))
     assert (config.static_graph, config.dynamic_graph) == (static, dynamic)
     assert cli.trainer.max_steps == available_rows()[name].max_steps
-    canonical, root, _, _ = SPACE_ROWS.get(name, DEFAULT_SPACE)
+    canonical, root, _, _, prediction = SPACE_ROWS.get(name, DEFAULT_SPACE)
     assert cli.model.model.representation.to_dict() == {"canonical": canonical, "root": root}
+    assert cli.model.model.prediction.kind == prediction
 
 
 def test_rows_resolve_from_names_files_and_all(tmp_path):

@@ -279,12 +279,13 @@ def test_model_space_rows_get_their_own_table_and_stay_out_of_the_design_and_sca
         "root_encoding": "absolute",
         "velocity_loss_weight": 0.0,
         "loss_weights": {"trans": 10.0},
+        "prediction": "v",
     }
     ablation["rows"].append(paper)
     text = render_ablation_markdown(ablation)
     design, space = text.split("## (c) Model space and loss")
     assert "space-paper" not in design.split("Ground truth")[0]
-    assert "| ✓ | velocity | 1 | — | full | **0.600 ± 0.010** | **6.700 ± 0.100** |" in space
-    assert "| ✗ | absolute | 0 | trans 10 | space-paper | 0.500 ± 0.010 | 9.000 ± 0.100 |" in space
+    assert "| ✓ | velocity | 1 | — | x0 | full | **0.600 ± 0.010** | **6.700 ± 0.100** |" in space
+    assert "| ✗ | absolute | 0 | trans 10 | v | space-paper | 0.500 ± 0.010 | 9.000 ± 0.100 |" in space
     # without model-space rows there is no such table (and older ablation.json files have no model_space)
     assert "(c)" not in render_ablation_markdown(ablation_results())

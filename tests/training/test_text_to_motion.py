@@ -389,3 +389,36 @@ def test_velocity_loss_weights_enter_the_velocity_term():
     assert float(b["vel"]) > float(a["vel"])
     with pytest.raises(ConfigError, match="unknown loss weight name"):
         tiny_module(velocity_loss_weights={"tail": 2.0})
+
+
+def test_v_prediction_trains_on_the_x0_loss_and_travels_with_the_exported_model():
+    from motioncraft.models.text_to_motion import TextToMotionModel
+
+    torch.manual_seed(0)
+    module = tiny_module(lr=3e-3, prediction="v")
+    assert module.model.config()["prediction"] == {
+        "type": "v",
+        "schedule": {"num_steps": 1000, "beta_start": 1e-4, "beta_end": 0.02},
+    }
+    assert TextToMotionModel.from_config(module.model.config()).prediction.kind == "v"
+    batch = clip_batch(num=4, frames=40)
+    optimizer = torch.optim.Adam([p for p in module.parameters() if p.requires_grad], lr=3e-3)
+
+    def eval_loss() -> float:
+        with torch.no_grad():
+            return float(
+                torch.stack(
+                    [module.diffusion_loss(batch, torch.Generator().manual_seed(s))["mse"] for s in range(8)]
+                ).mean()
+            )
+
+    before = eval_loss()
+    for _ in range(300):
+        loss = module.diffusion_loss(batch)["loss"]
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    # the untrained readout already passes x_t through at low noise, so it starts nearer than an x0 output
+    assert eval_loss() < before / 3
+    with pytest.raises(ConfigError, match="prediction type 'eps'"):
+        tiny_module(prediction="eps")

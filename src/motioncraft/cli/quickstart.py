@@ -178,6 +178,7 @@ def _text_example(texts: list[str] | None, at: str | None) -> list[str]:
     from motioncraft.generation.timeline import build_timeline, frame_spans, parse_at
     from motioncraft.layout import FPS
 
+    starts: list[float] | None
     if texts is None:
         if at is not None:
             raise ConfigError("--at needs one --text per start time")

@@ -98,7 +98,7 @@ class AblationRow:
 
 
 #: ``TextToMotionTraining`` arguments that choose the model space and the loss (the representation ablation's switches)
-MODEL_SPACE_ARGS = ("canonical_windows", "root_encoding", "velocity_loss_weight", "loss_weights")
+MODEL_SPACE_ARGS = ("canonical_windows", "root_encoding", "velocity_loss_weight", "loss_weights", "prediction")
 
 
 def model_space_of(init_args: Mapping[str, Any]) -> dict[str, Any]:

@@ -305,19 +305,20 @@ def _default_model_space(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]
 
 def _space_cells(space: Mapping[str, Any] | None) -> list[str]:
     if not space:
-        return ["", "", "", ""]
+        return ["", "", "", "", ""]
     weights = ", ".join(f"{k} {v:g}" for k, v in (space.get("loss_weights") or {}).items()) or "—"
     return [
         _CHECK[bool(space["canonical_windows"])],
         str(space["root_encoding"]),
         f"{float(space['velocity_loss_weight']):g}",
         weights,
+        str(space.get("prediction", "x0")),  # ablation.json files from before the option read as the paper's x0
     ]
 
 
 def render_ablation_markdown(ablation: Mapping[str, Any]) -> str:
     """The ablation table like the paper's: (a) static/dynamic graph switches, (b) model sizes (both graphs on),
-    and (c) the model space and loss (canonical windows, root encoding, loss terms) of the reference size;
+    and (c) the model space and loss (canonical windows, root encoding, loss terms, prediction) of the reference size;
     (a) and (b) hold only the rows with the ``full`` row's model space."""
     metrics = ablation["metrics"]
     rows = ablation["rows"]
@@ -352,8 +353,8 @@ def render_ablation_markdown(ablation: Mapping[str, Any]) -> str:
             [*_space_cells(r.get("model_space", default_space)), r["name"], *cells]
             for r, cells in zip(space_rows, _cells(space_rows, metrics), strict=True)
         ]
-        heads = ["Canonical windows", "Root", "L_vel weight", "Loss weights", "Row"]
-        table = _table([*heads, *headers], body, [":-:", ":-:", "--:", ":--", ":--", *align])
+        heads = ["Canonical windows", "Root", "L_vel weight", "Loss weights", "Prediction", "Row"]
+        table = _table([*heads, *headers], body, [":-:", ":-:", "--:", ":--", ":-:", ":--", *align])
         parts += ["", "## (c) Model space and loss", "", table]
     gt = ablation.get("ground_truth")
     if gt:

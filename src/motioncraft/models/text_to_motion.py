@@ -11,6 +11,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
+from motioncraft.diffusion.prediction import Prediction
 from motioncraft.models.backbone import MotionCraftBackbone
 from motioncraft.models.config import BackboneConfig
 from motioncraft.motion.layout import FRAME_DIM
@@ -23,7 +24,8 @@ class TextToMotionModel(nn.Module):
 
     ``representation`` says how a raw window becomes the values the backbone models (canonical ground-plane
     frame, root as velocity; :mod:`motioncraft.motion.representation`); ``mean``/``std`` (322,) are the
-    training set's statistics of those values. :meth:`encode_motion`/:meth:`decode_motion` map between raw
+    training set's statistics of those values. ``prediction`` says what the backbone's output means
+    (:mod:`motioncraft.diffusion.prediction`; default the paper's ``x_0``); :meth:`forward` always returns ``x̂_0``. :meth:`encode_motion`/:meth:`decode_motion` map between raw
     SMPL-X windows and the model's normalised space; ``normalize``/``denormalize`` are the per-value affine
     part alone. The statistics are buffers, so they travel with the weights.
     """
@@ -37,9 +39,11 @@ class TextToMotionModel(nn.Module):
         backbone: BackboneConfig,
         text: dict[str, Any] | TextEncoder,
         representation: MotionRepresentation | None = None,
+        prediction: Prediction | None = None,
     ):
         super().__init__()
         self.representation = representation or MotionRepresentation()
+        self.prediction = prediction or Prediction()
         self.text_encoder = text if isinstance(text, TextEncoder) else TextEncoder.from_config(text)
         if backbone.text_dim != self.text_encoder.width:
             backbone = backbone.replace(text_dim=self.text_encoder.width)
@@ -56,12 +60,15 @@ class TextToMotionModel(nn.Module):
         # bundles from before this field existed read as the identity representation
         if not self.representation.is_identity:
             config["representation"] = self.representation.to_dict()
+        if not self.prediction.is_x0:
+            config["prediction"] = self.prediction.to_dict()
         return config
 
     @classmethod
     def from_config(cls, config: dict[str, Any]) -> TextToMotionModel:
         representation = MotionRepresentation.from_dict(config.get("representation"))
-        return cls(BackboneConfig.from_dict(dict(config["backbone"])), dict(config["text"]), representation)
+        prediction = Prediction.from_dict(config.get("prediction"))
+        return cls(BackboneConfig.from_dict(dict(config["backbone"])), dict(config["text"]), representation, prediction)
 
     def set_statistics(self, mean: Tensor, std: Tensor, present: Tensor | None = None) -> None:
         """Install the training data's per-value mean/std (322,) and which values it had."""
@@ -117,4 +124,5 @@ class TextToMotionModel(nn.Module):
     ) -> Tensor:
         tokens = None if text is None else text.tokens
         mask = None if text is None else text.mask
-        return self.backbone(x_t, t, tokens, mask, frame_mask, block_residuals)
+        output = self.backbone(x_t, t, tokens, mask, frame_mask, block_residuals)
+        return self.prediction(output, x_t, t)

@@ -20,6 +20,7 @@ from motioncraft.diffusion.losses import (
     value_weights,
     velocity_loss,
 )
+from motioncraft.diffusion.prediction import Prediction, PredictionType
 from motioncraft.errors import ConfigError
 from motioncraft.models.config import BackboneConfig, SizeName
 from motioncraft.models.text_to_motion import TextToMotionModel
@@ -90,6 +91,9 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
     fewer millimetres (benchmarks/RESULTS.md, "The root height's scale"). The height's loss weights are multiplied by
     ``(root_height_std / measured)²``, so that the loss prices a centimetre of height as before; the exported bundle
     records that factor as ``training.height_loss_scale`` and branches trained on it scale their own by it.
+    ``prediction`` (default ``"x0"``, the paper's) is what the backbone outputs (:mod:`motioncraft.diffusion.prediction`):
+    ``"v"`` reads its output out as ``x̂_0 = √ᾱ_t x_t − √(1 − ᾱ_t) v̂``, so that at low noise the motion already in
+    ``x_t`` passes through; the loss still prices ``x̂_0``. The exported model records it.
     ``foot_contact_loss_weight`` adds MDM's foot-contact term (:func:`~motioncraft.diffusion.losses.foot_contact_loss`:
     the predicted feet's squared speed where the real feet are planted, through forward kinematics of the
     decoded windows on the neutral body).
@@ -135,6 +139,7 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         loss_weights: dict[str, float] | None = None,
         snr_weight_max: float | None = None,
         root_height_std: float | None = None,
+        prediction: PredictionType = "x0",
         text_backend_options: dict[str, Any] | None = None,
     ):
         super().__init__()
@@ -172,7 +177,7 @@ class TextToMotionTraining(SeededSteps, DiffusionTraining):
         }
         representation = MotionRepresentation(canonical=canonical_windows, root=root_encoding)
         schedule: dict[str, Any] = {"num_steps": diffusion_steps, "beta_start": beta_start, "beta_end": beta_end}
-        self.model = TextToMotionModel(config, text, representation)
+        self.model = TextToMotionModel(config, text, representation, Prediction(prediction, schedule))
         self.diffusion = GaussianDiffusion(**schedule)
         self.zero_mean_steps = bool(zero_mean_steps)
         if velocity_loss_weights is None:
