@@ -47,9 +47,11 @@ def test_the_schedule_decides_the_readout():
         short(v, x_t, torch.tensor([10]))
 
 
-def test_an_unknown_type_is_a_config_error_naming_the_choices():
+def test_an_unknown_type_or_schedule_key_is_a_config_error_naming_the_choices():
     with pytest.raises(ConfigError, match="'eps'.*x0, v"):
         Prediction("eps")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="schedule key steps; expected num_steps"):
+        Prediction.from_dict({"type": "v", "schedule": {"steps": 10}})
 
 
 def test_the_model_records_its_prediction_and_keeps_one_state_dict_layout():

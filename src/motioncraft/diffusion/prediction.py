@@ -21,6 +21,8 @@ from motioncraft.errors import ConfigError
 
 PredictionType = Literal["x0", "v"]
 PREDICTION_TYPES: tuple[str, ...] = get_args(PredictionType)
+#: the :class:`GaussianDiffusion` arguments a schedule may give
+SCHEDULE_KEYS = ("num_steps", "beta_start", "beta_end", "schedule")
 
 
 class Prediction(nn.Module):
@@ -37,6 +39,11 @@ class Prediction(nn.Module):
             raise ConfigError(f"unknown prediction type {kind!r}; expected one of {', '.join(PREDICTION_TYPES)}")
         self.kind = kind
         self.schedule = dict(schedule or {})
+        unknown = sorted(set(self.schedule) - set(SCHEDULE_KEYS))
+        if unknown:
+            raise ConfigError(
+                f"unknown prediction schedule key {', '.join(unknown)}; expected {', '.join(SCHEDULE_KEYS)}"
+            )
         if kind == "x0":
             return
         diffusion = GaussianDiffusion(**self.schedule)

@@ -25,9 +25,10 @@ class TextToMotionModel(nn.Module):
     ``representation`` says how a raw window becomes the values the backbone models (canonical ground-plane
     frame, root as velocity; :mod:`motioncraft.motion.representation`); ``mean``/``std`` (322,) are the
     training set's statistics of those values. ``prediction`` says what the backbone's output means
-    (:mod:`motioncraft.diffusion.prediction`; default the paper's ``x_0``); :meth:`forward` always returns ``x̂_0``. :meth:`encode_motion`/:meth:`decode_motion` map between raw
-    SMPL-X windows and the model's normalised space; ``normalize``/``denormalize`` are the per-value affine
-    part alone. The statistics are buffers, so they travel with the weights.
+    (:mod:`motioncraft.diffusion.prediction`; default the paper's ``x_0``); :meth:`forward` always returns
+    ``x̂_0``. :meth:`encode_motion`/:meth:`decode_motion` map between raw SMPL-X windows and the model's
+    normalised space; ``normalize``/``denormalize`` are the per-value affine part alone. The statistics are
+    buffers, so they travel with the weights.
     """
 
     mean: Tensor
